@@ -55,6 +55,7 @@ from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, rea
 from sb3_ctx.envs.demo import random_task_returns
 
 RANDOM_FILE = "random_policy.json"
+COLLABORATIVE_FILE = "collaborative.json"  # written by benchmarks/collaborative.py
 REPORT_FILE = "report.json"
 THRESHOLD_FRACTION = 0.9  # issue 6: 90 % of the way from random to the plain learner's final return
 TRAIN_RETURN = "rollout/ep_rew_mean"
@@ -324,6 +325,10 @@ class Report:
         self.random = random_baselines(results, self.profile.tasks, self.profile.random_episodes)
         summary_path = results / SUMMARY_FILE
         self.summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
+        collaborative_path = results / COLLABORATIVE_FILE
+        self.collaborative: dict[str, Any] = (
+            json.loads(collaborative_path.read_text()) if collaborative_path.is_file() else {}
+        )
         self.methods = [
             (task, algo, prompt)
             for task in self.profile.tasks
@@ -340,6 +345,20 @@ class Report:
     def eval_curve(self, runs: Sequence[RunData]) -> SeedCurve | None:
         """:return: Seed mean ± std of the greedy evaluation return."""
         return seed_curve([run.eval_curve for run in runs])
+
+    def checkpoint_curve(self, runs: Sequence[RunData], key: str) -> SeedCurve | None:
+        """
+        :param runs: Seeds of one prompted method.
+        :param key: ``"collaborative"``, ``"utility"`` or ``"prompted_ratio"`` of ``collaborative.json``.
+        :return: Seed mean ± std at the checkpoints evaluated by ``benchmarks/collaborative.py``.
+        """
+        curves = []
+        for run in runs:
+            rows = self.collaborative.get(run.spec.run_id)
+            if rows is not None:
+                x, y = np.asarray(rows["steps"], dtype=float), np.asarray(rows[key], dtype=float)
+                curves.append(RunCurve(run.eval_curve.folder, run.eval_curve.config, x, y))
+        return seed_curve(curves)
 
     def threshold(self, task: str, algo: str) -> float | None:
         """:return: The steps-to-threshold target of ``algo`` on ``task``, ``None`` if undefined."""
@@ -522,6 +541,33 @@ class Report:
         text = f"### {ablation.title}\n\n{what}; threshold {goal} (as in the steps-to-threshold table).\n\n"
         return text + markdown_table(header, lines), rows
 
+    def collaborative_table(self) -> tuple[str, list[dict[str, Any]]]:
+        """:return: Markdown and rows: per prompted method, both controllers' returns at each checkpoint."""
+        rows, lines = [], []
+        steps: list[float] = []
+        for task, algo, prompt in self.methods:
+            runs = self.method_runs(task, algo, prompt)
+            curves = {key: self.checkpoint_curve(runs, key) for key in ("collaborative", "utility", "prompted_ratio")}
+            if prompt == PROMPT_NONE or curves["collaborative"] is None:
+                continue
+            row: dict[str, Any] = {"task": task, "algo": algo, "prompt": prompt}
+            row.update({key: curve.to_dict() for key, curve in curves.items() if curve is not None})
+            rows.append(row)
+            steps = sorted(set(steps) | set(curves["collaborative"].x.tolist()))
+        for row in rows:
+            cells = [row["task"], method_label(row["algo"], row["prompt"])]
+            for step in steps:
+                values = {
+                    key: dict(zip(row[key]["x"], zip(row[key]["mean"], row[key]["std"])))
+                    for key in ("collaborative", "utility")
+                }
+                both = [values[key].get(step) for key in ("collaborative", "utility")]
+                cells.append(NO_VALUE if None in both else f"{both[0][0]:.2f} ({both[1][0]:.2f})")
+            cells.append(f"{row['prompted_ratio']['mean'][-1]:.2f}")
+            lines.append(cells)
+        header = ["task", "method", *(f"@ {format_steps(step)}" for step in steps), "prompted-step ratio (last)"]
+        return markdown_table(header, lines), rows
+
     def findings(self, threshold_rows: Sequence[dict[str, Any]], diagnostics: Sequence[dict[str, Any]]) -> str:
         """:return: The "what came out" paragraphs, generated from the numbers only."""
         budget = format_steps(self.profile.budget)
@@ -633,6 +679,39 @@ class Report:
             figure.savefig(path, dpi=100)
         return drawn
 
+    def plot_collaborative(self, path: Path) -> bool:
+        """
+        A panel per (algorithm, task): each prompted method's collaborative-controller return (solid, ± std) and
+        its utility policy's at the same checkpoints (dashed), with the plain learner's evaluation curve.
+
+        :return: Whether a figure was written.
+        """
+        algos, tasks = self.profile.algos, self.profile.tasks
+        figure = Figure(figsize=(5.0 * len(tasks), 4.2 * len(algos)), layout="constrained")
+        FigureCanvasAgg(figure)
+        grid = figure.subplots(len(algos), len(tasks), squeeze=False)
+        drawn = False
+        for algo, row in zip(algos, grid):
+            for task, ax in zip(tasks, row):
+                plain = self.eval_curve(self.method_runs(task, algo, PROMPT_NONE))
+                if plain is not None:
+                    ax.plot(plain.x, plain.mean, color=PROMPT_COLORS[PROMPT_NONE], ls=":", label=f"{algo.upper()}")
+                for prompt in sorted(set(self.profile.prompts) - {PROMPT_NONE}, key=PROMPT_ORDER.index):
+                    runs = self.method_runs(task, algo, prompt)
+                    collaborative = self.checkpoint_curve(runs, "collaborative")
+                    utility = self.checkpoint_curve(runs, "utility")
+                    if collaborative is None or utility is None:
+                        continue
+                    label, color = method_label(algo, prompt), PROMPT_COLORS[prompt]
+                    _band(ax, collaborative, f"{label} collaborative ({collaborative.n_runs})", color, "-")
+                    ax.plot(utility.x, utility.mean, color=color, ls="--", marker=".", label=f"{label} utility")
+                    drawn = True
+                _finish_axes(ax, f"{task}, {algo.upper()}", "greedy return")
+        figure.suptitle("Collaborative controller (predictor until the switch, then utility): not the evaluation")
+        if drawn:
+            figure.savefig(path, dpi=100)
+        return drawn
+
     def plot_ablations(self, path: Path) -> bool:
         """:return: Whether a figure (one panel per ablation, one line per value) was written."""
         if not self.profile.ablations:
@@ -670,6 +749,7 @@ class Report:
             "train": out.parent / f"{name}_train_return.png",
             "ratio": out.parent / f"{name}_prompt_ratio.png",
             "ablations": out.parent / f"{name}_ablations.png",
+            "collaborative": out.parent / f"{name}_collaborative.png",
         }
         drawn = {
             "eval": self.plot_methods(
@@ -685,12 +765,16 @@ class Report:
                 figures["ratio"], PROMPT_RATIO, "prompted-step ratio", "Prompted-step ratio (paper Fig. 9)", True
             ),
             "ablations": self.plot_ablations(figures["ablations"]),
+            "collaborative": self.plot_collaborative(figures["collaborative"]),
         }
         thresholds = self.threshold_rows()
         wall_md, wall_rows = self.wall_table()
         diag_md, diag_rows = self.diagnostics_table()
         ablations = {a.name: self.ablation_section(a.name) for a in self.profile.ablations}
+        collaborative_md, collaborative_rows = self.collaborative_table()
         text = self._markdown(out, figures, drawn, thresholds, wall_md, diag_md, diag_rows, ablations)
+        if collaborative_rows:
+            text += "\n" + self._collaborative_markdown(figures, collaborative_md)
         if scaling is not None:
             text += "\n" + scaling_section(scaling, out.parent / f"{name}_scaling.png")
         out.write_text(text)
@@ -708,10 +792,27 @@ class Report:
             "wall_clock": wall_rows,
             "prompting": diag_rows,
             "ablations": {name: rows for name, (_, rows) in ablations.items()},
+            "collaborative": collaborative_rows,
             "grid": self.summary,
         }
         (self.results / REPORT_FILE).write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
         return data
+
+    def _collaborative_markdown(self, figures: dict[str, Path], table: str) -> str:
+        command = f"python benchmarks/collaborative.py --results {_display(self.results)}"
+        return "\n".join(
+            [
+                "## Collaborative controller (a second figure, not the evaluation)\n",
+                f"From `{command}`: every checkpoint of each prompted run, evaluated greedily on the run's own "
+                f"evaluation seeds ({self.profile.eval_episodes} episodes) with the controller that acts in prompted "
+                "training: the contextual predictor until the switch fires, then the utility network. The tables "
+                "and thresholds above use the utility network alone; this is only what the paper's learning "
+                "curves may have shown. Cells: collaborative (utility alone at the same checkpoint); the last "
+                "column is the share of evaluation steps the predictor drove at the last checkpoint.\n",
+                f"![collaborative controller]({figures['collaborative'].name})\n",
+                table + "\n",
+            ]
+        )
 
     def _method_summary(self, task: str, algo: str, prompt: str) -> dict[str, Any]:
         runs = self.method_runs(task, algo, prompt)

@@ -1,7 +1,9 @@
 """
 Evaluation of the greedy utility policy on separate envs, and an SB3-compatible evaluation callback.
 
-Evaluation episodes never use the contextual predictor: the learned utility network is what is measured.
+By default evaluation episodes never use the contextual predictor: the learned utility network is what
+is measured. ``controller="collaborative"`` measures instead what acts during prompted training: the
+predictor until the switch fires, then the utility network (reported apart, never in its place).
 """
 
 from __future__ import annotations
@@ -19,21 +21,36 @@ from sb3_ctx.envs import make_task
 MAX_EVAL_ENVS = 32
 #: Default eval seeds start this far from the training seed, so eval episodes differ from training ones.
 EVAL_SEED_OFFSET = 100_000
+#: What acts in evaluation episodes: the utility network alone, or the predictor then the utility network.
+CONTROLLERS: tuple[str, ...] = ("utility", "collaborative")
 
 
-def make_eval_runner(model: Any, env: str | Task | None = None, n_envs: int = 1) -> ParallelRunner:
+def make_eval_runner(
+    model: Any, env: str | Task | None = None, n_envs: int = 1, controller: str = "utility"
+) -> ParallelRunner:
     """
-    A runner over separate eval envs that acts with ``model``'s controller and never prompts.
+    A runner over separate eval envs that acts with ``model``'s controller.
 
     :param model: A :class:`~marl.algorithms.MultiAgentAlgorithm`.
     :param env: A task id (``n_envs`` envs are made), one env, or ``None`` for the model's own task.
     :param n_envs: Envs played side by side when ``env`` is a task id.
+    :param controller: ``"utility"`` (never prompts) or ``"collaborative"`` (the model's trained
+        predictor drives each episode until the switch fires).
     """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"Unknown controller {controller!r}; valid controllers are {list(CONTROLLERS)}")
     if env is None or isinstance(env, str):
         envs = [make_task(model.task_id if env is None else env) for _ in range(n_envs)]
     else:
         envs = [env]
-    return ParallelRunner(envs, model.controller)
+    if controller == "utility":
+        return ParallelRunner(envs, model.controller)
+    if model.prompter is None or not model.prompter.active:
+        state = "was trained without prompting" if model.prompter is None else "has not trained its predictor yet"
+        raise ValueError(
+            f"The collaborative controller needs a trained predictor; this {type(model).__name__} model {state}"
+        )
+    return ParallelRunner(envs, model.controller, prompter=model.prompter.for_evaluation(len(envs)))
 
 
 def run_evaluation(
@@ -65,20 +82,22 @@ def evaluate(
     n_episodes: int = 20,
     seed: int | None = None,
     deterministic: bool = True,
+    controller: str = "utility",
 ) -> tuple[np.ndarray, np.ndarray]:
     """
-    Returns and lengths of the greedy utility policy on fresh envs (up to 32 played side by side).
+    Returns and lengths of greedy evaluation episodes on fresh envs (up to 32 played side by side).
 
     :param model: A :class:`~marl.algorithms.MultiAgentAlgorithm`.
     :param task_id: Task to evaluate on; the model's own when omitted.
     :param n_episodes: Episodes to play.
     :param seed: Seed of the eval envs (env ``i`` starts from ``seed + i``); ``None`` for unseeded.
     :param deterministic: Greedy actions (the default), else epsilon-greedy.
+    :param controller: ``"utility"`` or ``"collaborative"`` (see :func:`make_eval_runner`).
     :return: Team returns ``[n_episodes]`` and lengths ``[n_episodes]``.
     """
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise ValueError(f"n_episodes must be an integer >= 1, got {n_episodes!r}")
-    runner = make_eval_runner(model, task_id, n_envs=min(n_episodes, MAX_EVAL_ENVS))
+    runner = make_eval_runner(model, task_id, n_envs=min(n_episodes, MAX_EVAL_ENVS), controller=controller)
     return run_evaluation(model, runner, n_episodes, seed, deterministic)
 
 

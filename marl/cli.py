@@ -32,7 +32,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from marl.algorithms import IQL, QMIX, VDN, MultiAgentAlgorithm
-from marl.callbacks import EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
+from marl.callbacks import CONTROLLERS, EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
 from marl.plotting import X_AXES, group_curves, load_run_curve, plot_learning_curves
 from marl.run_folder import (
     BEST_MODEL_FILE,
@@ -168,6 +168,13 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate_.add_argument("--render", metavar="OUT.gif", help="write a GIF of one greedy episode")
     evaluate_.add_argument(
         "--model", default="final", help="final (model.zip), best (best_model.zip), last (newest checkpoint) or a path"
+    )
+    evaluate_.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default="utility",
+        help="utility: the learned network alone (default); collaborative: a prompted run's predictor "
+        "until the switch fires, then the utility network",
     )
 
     plot = commands.add_parser("plot", help="plot evaluation curves, mean ± std across seeds")
@@ -534,7 +541,8 @@ def record_episode(model: MultiAgentAlgorithm, task_id: str, seed: int | None) -
 
 def eval_command(args: argparse.Namespace) -> int:
     """
-    ``marl eval``: mean ± std return of the greedy utility policy (no predictor), and optionally a GIF.
+    ``marl eval``: mean ± std return of the greedy policy (the utility network unless ``--controller
+    collaborative``), and optionally a GIF of the utility policy.
 
     :param args: The parsed ``marl eval`` arguments.
     :return: The exit status.
@@ -546,9 +554,10 @@ def eval_command(args: argparse.Namespace) -> int:
     path = model_path(folder, args.model)
     model = ALGOS[config.algo].load(path, device=args.device or config.device)
     seed = args.seed if args.seed is not None else config.seed + EVAL_SEED_OFFSET
-    returns, lengths = evaluate(model, n_episodes=args.episodes, seed=seed)
+    returns, lengths = evaluate(model, n_episodes=args.episodes, seed=seed, controller=args.controller)
     print(
-        f"{config.label} on {config.env}, {path} ({model.num_timesteps} steps): return {returns.mean():.2f} ± "
+        f"{config.label} on {config.env}, {path} ({model.num_timesteps} steps), {args.controller} controller: "
+        f"return {returns.mean():.2f} ± "
         f"{returns.std():.2f} over {len(returns)} episodes (length {lengths.mean():.1f})"
     )
     if args.render is not None:

@@ -179,6 +179,18 @@ def test_eval_prints_the_return_and_writes_a_gif(runs, tmp_path, capsys):
     assert frames.ndim == 4 and frames.shape[0] > 1 and frames.shape[-1] == 3
 
 
+def test_eval_collaborative_controller(runs, capsys):
+    folder = runs / "qmix_tree" / "spread-3_1"
+    assert run(["eval", str(folder), "--episodes", "3", "--controller", "collaborative"]) == 0
+    out = capsys.readouterr().out
+    printed = float(out.split("return ")[1].split(" ±")[0])
+    model = QMIX.load(folder / "model.zip")
+    expected, _ = evaluate(model, n_episodes=3, seed=EVAL_SEED_OFFSET, controller="collaborative")
+    assert "collaborative controller" in out and printed == pytest.approx(expected.mean(), abs=0.005)
+    assert run(["eval", str(runs / "qmix" / "spread-3_1"), "--controller", "collaborative"]) == 1
+    assert "trained without prompting" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("choice", ["best", "last"])
 def test_eval_other_models(runs, capsys, choice):
     assert run(["eval", str(runs / "qmix" / "spread-3_1"), "--episodes", "2", "--model", choice]) == 0

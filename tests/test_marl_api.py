@@ -328,3 +328,40 @@ def test_prompt_builds_a_prompter_that_the_runner_consults(tmp_path):
     model.save(tmp_path / "prompted.zip")
     loaded = QMIX.load(tmp_path / "prompted.zip")
     assert loaded.prompt == "pool" and loaded.prompt_config == model.prompt_config
+
+
+def predictor_episode_return(model: MultiAgentAlgorithm, seed: int) -> float:
+    """Team return of one episode where the model's predictor chooses every joint action."""
+    env = make_task(TASK)
+    obs, _, _ = env.reset(seed=seed)
+    hidden = model.prompter.predictor.initial_hidden(1)
+    total, done = 0.0, False
+    while not done:
+        actions, _, hidden = model.prompter.predictor.act(obs[None], hidden)
+        obs, _, reward, terminated, truncated, _ = env.step(actions[0])
+        total, done = total + reward, terminated or truncated
+    return total
+
+
+def test_collaborative_evaluation_lets_the_predictor_act_and_survives_save_load(tmp_path):
+    # Threshold 2 (the largest cosine distance) never fires: the predictor drives whole episodes.
+    config = {"warmup_episodes": 2, "predictor_train_interval": 25, "n_routes": 4, "switch_threshold": 2.0}
+    model = QMIX(TASK, seed=0, prompt="tree", prompt_config=config, **FAST)
+    with pytest.raises(ValueError, match="has not trained its predictor"):
+        evaluate(model, n_episodes=2, controller="collaborative")
+    model.learn(150)
+    collaborative, _ = evaluate(model, n_episodes=3, seed=7, controller="collaborative")
+    utility, _ = evaluate(model, n_episodes=3, seed=7)
+    assert collaborative[0] == pytest.approx(predictor_episode_return(model, seed=7), rel=1e-5)
+    assert not np.allclose(collaborative, utility)
+    model.save(tmp_path / "prompted.zip")
+    again, _ = evaluate(QMIX.load(tmp_path / "prompted.zip"), n_episodes=3, seed=7, controller="collaborative")
+    np.testing.assert_array_equal(again, collaborative)
+
+
+def test_collaborative_evaluation_errors_name_the_problem():
+    plain = QMIX(TASK, seed=0, hidden_dim=8)
+    with pytest.raises(ValueError, match="trained without prompting"):
+        evaluate(plain, n_episodes=2, controller="collaborative")
+    with pytest.raises(ValueError, match=r"valid controllers are \['utility', 'collaborative'\]"):
+        evaluate(plain, n_episodes=2, controller="predictor")

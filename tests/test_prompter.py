@@ -84,3 +84,26 @@ def test_state_dict_restores_the_predictor(trained_prompter):
 def test_unknown_mode_lists_valid_ones():
     with pytest.raises(ValueError, match=r"'forest'.*\['tree', 'pool'\]"):
         ContextualPrompter("forest", N_AGENTS, OBS_DIM, N_ACTIONS, LENGTH)
+
+
+def test_evaluation_prompter_shares_the_predictor_but_not_the_episode_state(trained_prompter):
+    prompter, good = trained_prompter
+    prompter.episode_start()
+    evaluation = prompter.for_evaluation(n_envs=3)
+    assert evaluation.active and evaluation.predictor is prompter.predictor and not evaluation.routes.is_built
+    evaluation.episode_start()
+    actions, in_control = evaluation.act(np.stack([good.obs[0]] * 3))
+    np.testing.assert_array_equal(in_control, [True, True, True])
+    np.testing.assert_array_equal(actions, np.stack([good.actions[0]] * 3))
+    evaluation.observe(np.stack([-good.obs[1]] * 3))
+    assert not evaluation.in_control().any()
+    # The training prompter's episodes are where they were: still in control, at step 0.
+    np.testing.assert_array_equal(prompter.in_control(), [True, True])
+    np.testing.assert_array_equal(prompter.switch.steps, [0, 0])
+
+
+def test_evaluation_prompter_of_an_untrained_predictor_is_inactive():
+    prompter = ContextualPrompter("pool", N_AGENTS, OBS_DIM, N_ACTIONS, LENGTH, n_envs=2)
+    evaluation = prompter.for_evaluation(n_envs=1)
+    evaluation.episode_start()
+    assert not evaluation.active and not evaluation.in_control().any()

@@ -15,6 +15,7 @@ from marl.plotting import RunCurve
 from marl.run_folder import RunConfig, checkpoint_paths, write_run_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+import collaborative
 import report
 import reproduce
 import scaling
@@ -283,6 +284,21 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert wall["cpu_s_per_1k"][0] > 0 and wall["wall_overhead"] > 0 and wall["cpu_overhead"] > 0
     tree = data["methods"]["spread-3/qmix/tree"]
     assert tree["seeds"] == [0] and tree["prompt_ratio_curve"]["x"][-1] <= 1200
+
+    # The collaborative controller at every checkpoint, beside the utility policy (which matches the log).
+    assert collaborative.main(["--results", str(results)]) == 0
+    rows = json.loads((results / collaborative.COLLABORATIVE_FILE).read_text())
+    assert list(rows) == ["qmix_tree/spread-3/seed0"]
+    tree_rows = rows["qmix_tree/spread-3/seed0"]
+    assert tree_rows["steps"] == [600, 1200] and tree_rows["episodes"] == 20
+    np.testing.assert_allclose(tree_rows["utility"], tree_rows["logged_utility"])
+    assert all(0 < ratio <= 1 for ratio in tree_rows["prompted_ratio"])
+    capsys.readouterr()
+    assert collaborative.main(["--results", str(results)]) == 0  # nothing new to evaluate
+    assert "qmix_tree" not in capsys.readouterr().out
+    assert report.main(["--results", str(results), "--out", str(out), "--partial"]) == 0
+    assert "## Collaborative controller" in out.read_text()
+    assert (out.parent / "smoke_collaborative.png").stat().st_size > 1000
 
 
 # ---- agent scaling ---------------------------------------------------------------------------------------

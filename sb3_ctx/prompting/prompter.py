@@ -47,7 +47,7 @@ class ContextualPrompter:
     Usage per vectorised step: ``actions, in_control = prompter.act(obs)``; the learner replaces the
     actions of the envs where ``in_control`` is False with its own (epsilon-greedy) ones, steps the envs,
     then calls ``prompter.observe(next_obs)`` and ``prompter.episode_start(dones)`` for the envs that
-    reset. Until the routes are built and the predictor trained (:attr:`active`), nothing is prompted.
+    reset. Until the predictor has been trained on routes (:attr:`active`), nothing is prompted.
 
     :param mode: ``"tree"`` (MCT²) or ``"pool"`` (top-return trajectories).
     :param n_agents: Agents per env.
@@ -99,8 +99,33 @@ class ContextualPrompter:
 
     @property
     def active(self) -> bool:
-        """Whether routes are built and the predictor has been trained on them."""
-        return self.routes.is_built and self.predictor_trained
+        """Whether the predictor has been trained on routes (a loaded one acts before any rebuild)."""
+        return self.predictor_trained
+
+    def for_evaluation(self, n_envs: int) -> ContextualPrompter:
+        """
+        A prompter for ``n_envs`` evaluation episodes that acts with this one's predictor (shared, not
+        copied) and switch settings, with its own episode state and no routes: the collaborative
+        controller of paper Algorithm 1 (predictor until the switch fires, then the utility network).
+
+        :param n_envs: Episodes played side by side.
+        :return: The evaluation prompter; it is :attr:`active` exactly when this one is.
+        """
+        prompter = ContextualPrompter(
+            self.mode,
+            self.n_agents,
+            self.obs_dim,
+            self.n_actions,
+            self.episode_limit,
+            n_envs,
+            self.config,
+            device=self.predictor.device,
+            seed=self.seed,
+        )
+        prompter.predictor = self.predictor
+        prompter.predictor_trained = self.predictor_trained
+        prompter._hidden = self.predictor.initial_hidden(n_envs)
+        return prompter
 
     # ---- acting -------------------------------------------------------------------------------------
 
