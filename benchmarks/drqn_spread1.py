@@ -1,6 +1,6 @@
 """
 DRQN vs PromptedDRQN (tree) vs PromptedDRQN (pool) on ``spread-1``, with the hyperparameters of
-``zoo_configs/drqn.yml`` and ``zoo_configs/prompted_drqn.yml`` (identical but for the prompting).
+``zoo_configs/drqn.yml`` (one entry for both; ``prompt_config`` is used by the prompted runs only).
 
 Every ``--eval-freq`` steps the greedy utility policy is evaluated on a separate env with its own seeds
 (``--eval-episodes`` episodes, the predictor never acts). Prints, per method: the mean ± std over seeds of
@@ -30,15 +30,13 @@ TASK = "spread-1"
 def hyperparameters(method: str) -> dict:
     """The zoo entry for spread-1 of DRQN (plain) or PromptedDRQN (tree / pool)."""
     from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
-    from sb3_ctx.drqn import DRQN
     from sb3_ctx.drqn.prompted_drqn import PromptedDRQN
 
+    params, _ = resolve_hyperparameters(read_yaml(REPO / "zoo_configs/drqn.yml"), TASK, PromptedDRQN)
     if method == "drqn":
-        params, _ = resolve_hyperparameters(read_yaml(REPO / "zoo_configs/drqn.yml"), TASK, DRQN)
+        params.pop("prompt_config", None)
     else:
-        params, _ = resolve_hyperparameters(
-            read_yaml(REPO / "zoo_configs/prompted_drqn.yml"), TASK, PromptedDRQN, overrides={"prompt": method}
-        )
+        params["prompt"] = method
     return params
 
 

@@ -4,6 +4,7 @@ The ``marl`` command line, after rl-baselines3-zoo: ``marl train``, ``marl eval`
 ::
 
     marl train --algo qmix --env spread-3 --prompt tree --seed 0 -n 200000 -f logs/
+    marl train --algo drqn --env spread-1 --prompt tree     # the single-agent learners (PromptedDRQN)
     marl train --resume logs/qmix_tree/spread-3_1
     marl eval logs/qmix_tree/spread-3_1 --episodes 100 --render episode.gif
     marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png
@@ -29,7 +30,8 @@ import imageio.v3 as iio
 import numpy as np
 import torch as th
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from marl.algorithms import IQL, QMIX, VDN, MultiAgentAlgorithm
 from marl.callbacks import CONTROLLERS, EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
@@ -52,6 +54,15 @@ from marl.run_folder import (
     read_run_config,
     truncate_progress,
     write_run_config,
+)
+from marl.single_agent import (
+    SINGLE_AGENT_ALGOS,
+    check_single_agent_env,
+    evaluate_single_agent,
+    load_single_agent_model,
+    make_single_agent_model,
+    record_single_agent_episode,
+    single_agent_eval_callback,
 )
 from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
 from sb3_ctx.envs import make_task, parse_task_id
@@ -77,11 +88,14 @@ RUN_FLAGS: tuple[str, ...] = ("algo", "env", "prompt", "seed", "n_timesteps", "l
 RUN_FLAGS += ("eval_freq", "eval_episodes", "save_freq", "n_envs")
 EXAMPLES = """examples:
   marl train --algo qmix --env spread-3 --prompt tree --seed 0 -n 200000 -f logs/
+  marl train --algo drqn --env spread-1 --prompt pool --seed 0 -n 50000
   marl train --algo iql --env spread-3 --prompt pool --params lr:0.001 batch_size:64 prompt_config.n_routes:16
   marl train --resume logs/qmix_tree/spread-3_1
   marl eval logs/qmix_tree/spread-3_1 --episodes 100 --render episode.gif
   marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png"""
 INTERRUPTED = 130  # 128 + SIGINT, the shell's convention
+#: What ``marl train`` trains: a multi-agent learner or a single-agent one of ``sb3_ctx``.
+Model = MultiAgentAlgorithm | BaseAlgorithm
 
 
 class _Parser(argparse.ArgumentParser):
@@ -124,8 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", parents=[runtime], help="train a model into a new run folder")
     train.set_defaults(handler=train_command)
-    train.add_argument("--algo", choices=list(ALGOS), help="algorithm")
-    train.add_argument("--env", help="task id, e.g. spread-3, tag-3, reference-2")
+    train.add_argument("--algo", choices=[*ALGOS, *SINGLE_AGENT_ALGOS], help="algorithm")
+    train.add_argument("--env", help="task id, e.g. spread-3, tag-3, reference-2 (drqn: spread-1, tag-1)")
     train.add_argument("--prompt", choices=PROMPTS, help=f"contextual prompting mode (default: {PROMPT_NONE})")
     train.add_argument("--seed", type=_int_at_least(0), help="seed (default: random, recorded in config.yml)")
     train.add_argument("-n", "--n-timesteps", type=_int_at_least(1), help="env steps (default: the zoo config's)")
@@ -304,11 +318,20 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     """
     if args.algo is None or args.env is None:
         raise ValueError("marl train needs --algo and --env (or --resume FOLDER)")
-    parse_task_id(args.env)  # an unknown task id fails here, naming the valid ones
+    single_agent = args.algo in SINGLE_AGENT_ALGOS
+    if single_agent:
+        check_single_agent_env(args.algo, args.env)
+        if args.n_envs is not None:
+            raise ValueError(f"--n-envs is for the multi-agent algorithms; {args.algo} steps one env")
+        # The prompted class takes every argument of the plain one, plus prompt_config.
+        algorithm: Callable[..., Any] = SINGLE_AGENT_ALGOS[args.algo][1]
+    else:
+        parse_task_id(args.env)  # an unknown task id fails here, naming the valid ones
+        algorithm = constructor_keywords(ALGOS[args.algo])
     conf = Path(args.conf) if args.conf is not None else default_conf_path(args.algo)
     params = parse_params(args.params or [])
     hyperparameters, n_timesteps = resolve_hyperparameters(
-        read_yaml(conf), args.env, constructor_keywords(ALGOS[args.algo]), params, source=str(conf)
+        read_yaml(conf), args.env, algorithm, params, source=str(conf)
     )
     owned = sorted(set(hyperparameters) & set(FLAG_OWNED))
     if owned:
@@ -339,13 +362,15 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     )
 
 
-def make_model(config: RunConfig) -> MultiAgentAlgorithm:
+def make_model(config: RunConfig) -> Model:
     """
     Build the model a run config describes (its constructor validates the hyperparameters).
 
     :param config: The run's settings.
     :return: A new, untrained model.
     """
+    if config.algo in SINGLE_AGENT_ALGOS:
+        return make_single_agent_model(config)
     prompt = None if config.prompt == PROMPT_NONE else config.prompt
     return ALGOS[config.algo](
         config.env, seed=config.seed, prompt=prompt, device=config.device, **config.hyperparameters
@@ -390,7 +415,7 @@ def resume_run(args: argparse.Namespace) -> int:
     checkpoint = latest_checkpoint(folder)
     if checkpoint is None:
         raise FileNotFoundError(f"{folder} has no checkpoint with a replay buffer to resume from (see --save-freq)")
-    model = ALGOS[config.algo].load(checkpoint.model, device=args.device or config.device)
+    model = load_model(checkpoint.model, config, args.device or config.device, train=True)
     model.load_replay_buffer(checkpoint.replay_buffer)
     # What was logged after the checkpoint is replayed now, so it goes.
     truncate_progress(folder, model.num_timesteps)
@@ -402,14 +427,25 @@ def resume_run(args: argparse.Namespace) -> int:
     return run_training(model, config, folder, args, resume=True)
 
 
+def load_model(path: Path, config: RunConfig, device: str, train: bool = False) -> Model:
+    """
+    :param path: A model zip of the run.
+    :param config: The run's settings.
+    :param device: Torch device.
+    :param train: Ready to continue training (a single-agent model gets its training env).
+    :return: The loaded model.
+    """
+    if config.algo in SINGLE_AGENT_ALGOS:
+        return load_single_agent_model(path, config, device, train=train)
+    return ALGOS[config.algo].load(path, device=device)
+
+
 def _calls(env_steps: int, n_envs: int) -> int:
     """Env steps to callback calls (each call is ``n_envs`` steps), at least one."""
     return max(env_steps // n_envs, 1)
 
 
-def run_training(
-    model: MultiAgentAlgorithm, config: RunConfig, folder: Path, args: argparse.Namespace, resume: bool
-) -> int:
+def run_training(model: Model, config: RunConfig, folder: Path, args: argparse.Namespace, resume: bool) -> int:
     """
     Train ``model`` up to ``config.n_timesteps`` with the run's logger, checkpoints and evaluations.
 
@@ -428,8 +464,10 @@ def run_training(
     calls_done = model.num_timesteps // model.n_envs
     if config.save_freq > 0:
         callbacks.append(RunCheckpointCallback(folder, _calls(config.save_freq, model.n_envs), verbose=args.verbose))
-    evaluation = None
-    if config.eval_freq > 0:
+    evaluation: MultiAgentEvalCallback | EvalCallback | None = None
+    if config.eval_freq > 0 and config.algo in SINGLE_AGENT_ALGOS:
+        evaluation = single_agent_eval_callback(config, folder, verbose=min(args.verbose, 1))
+    elif config.eval_freq > 0:
         evaluation = MultiAgentEvalCallback(
             n_eval_episodes=config.eval_episodes,
             eval_freq=_calls(config.eval_freq, model.n_envs),
@@ -437,6 +475,7 @@ def run_training(
             best_model_save_path=str(folder),
             verbose=min(args.verbose, 1),
         )
+    if evaluation is not None:
         _restore_evaluations(evaluation, folder)
         callbacks.append(evaluation)
     for callback in callbacks:
@@ -469,14 +508,14 @@ def run_training(
         f"marl: {config.label} on {config.env} (seed {config.seed}): {model.num_timesteps} steps, "
         f"{(model.num_timesteps - start_steps) / max(elapsed, 1e-9):.0f} steps/s"
     )
-    if evaluation is not None and evaluation.evaluations_results:
+    if evaluation is not None and len(evaluation.evaluations_results) > 0:
         last = np.asarray(evaluation.evaluations_results[-1])
         summary += f"; last eval {last.mean():.2f} ± {last.std():.2f}, best {evaluation.best_mean_reward:.2f}"
     print(f"{summary}; saved {folder / FINAL_MODEL_FILE}")
     return 0
 
 
-def _restore_evaluations(evaluation: MultiAgentEvalCallback, folder: Path) -> None:
+def _restore_evaluations(evaluation: MultiAgentEvalCallback | EvalCallback, folder: Path) -> None:
     """Load a resumed run's ``evaluations.npz`` into the callback, which rewrites the whole file each time."""
     evaluations = read_evaluations(folder)
     if evaluations is None or len(evaluations.timesteps) == 0:
@@ -552,16 +591,23 @@ def eval_command(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     config = read_run_config(folder)
     path = model_path(folder, args.model)
-    model = ALGOS[config.algo].load(path, device=args.device or config.device)
+    model = load_model(path, config, args.device or config.device)
     seed = args.seed if args.seed is not None else config.seed + EVAL_SEED_OFFSET
-    returns, lengths = evaluate(model, n_episodes=args.episodes, seed=seed, controller=args.controller)
+    single_agent = config.algo in SINGLE_AGENT_ALGOS
+    if single_agent and args.controller != "utility":
+        raise ValueError(f"--controller {args.controller} is for the multi-agent algorithms, not {config.algo}")
+    if single_agent:
+        returns, lengths = evaluate_single_agent(model, config.env, args.episodes, seed)
+    else:
+        returns, lengths = evaluate(model, n_episodes=args.episodes, seed=seed, controller=args.controller)
     print(
         f"{config.label} on {config.env}, {path} ({model.num_timesteps} steps), {args.controller} controller: "
         f"return {returns.mean():.2f} ± "
         f"{returns.std():.2f} over {len(returns)} episodes (length {lengths.mean():.1f})"
     )
     if args.render is not None:
-        frames = record_episode(model, config.env, seed)
+        record = record_single_agent_episode if single_agent else record_episode
+        frames = record(model, config.env, seed)
         Path(args.render).parent.mkdir(parents=True, exist_ok=True)
         iio.imwrite(args.render, np.stack(frames), duration=GIF_FRAME_MS, loop=0)
         print(f"wrote {args.render} ({len(frames)} frames)")

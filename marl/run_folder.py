@@ -267,7 +267,7 @@ class EpisodeCountCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         # Every finished episode goes to the replay buffer, whose count survives a resume.
-        storage = self.model.replay_buffer  # type: ignore[attr-defined]
+        storage = self.model.episode_storage  # type: ignore[attr-defined]
         self.logger.record(EPISODES_COLUMN, storage.n_added, exclude="tensorboard")
         return True
 

@@ -35,6 +35,7 @@ from marl.run_folder import (
     write_run_config,
 )
 from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from sb3_ctx.drqn import DRQN, PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig
 
 # Small networks and a prompting lifecycle that runs within a few hundred steps.
@@ -114,6 +115,55 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     assert checkpoints == ["rl_model_100_steps.zip", "rl_model_200_steps.zip", "rl_model_replay_buffer_200_steps.pkl"]
     assert (folder / "best_model.zip").is_file()
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"marl: {algo.upper()}")
+
+
+DRQN_TINY = ["learning_starts:50", "batch_size:4", "buffer_size:2500", "policy_kwargs:{hidden_dim: 8}"]
+
+
+@pytest.mark.parametrize("prompt", ["none", "tree"])
+def test_train_and_eval_drqn_into_the_same_run_folders(tmp_path, capsys, prompt):
+    argv = ["train", "--algo", "drqn", "--env", "spread-1", "--prompt", prompt, "--seed", "0", "-n", "300"]
+    argv += ["--eval-freq", "150", "--eval-episodes", "3", "--save-freq", "150", "-f", str(tmp_path), "--verbose", "0"]
+    argv += ["--params", *DRQN_TINY, "prompt_config.warmup_episodes:2", "prompt_config.predictor_train_interval:50"]
+    assert run(argv) == 0
+    folder = tmp_path / ("drqn" if prompt == "none" else f"drqn_{prompt}") / "spread-1_1"
+    config = yaml.safe_load((folder / "config.yml").read_text())
+    assert (config["algo"], config["prompt"]) == ("drqn", prompt)
+    assert ("prompt_config" in config["hyperparameters"]) == (prompt != "none")
+    evaluations = read_evaluations(folder)
+    assert evaluations.timesteps.tolist() == [150, 300] and evaluations.results.shape == (2, 3)
+    checkpoints = sorted(path.name for path in (folder / "checkpoints").iterdir())
+    assert checkpoints == ["rl_model_150_steps.zip", "rl_model_300_steps.zip", "rl_model_replay_buffer_300_steps.pkl"]
+    progress = read_progress(folder)
+    assert progress["time/total_timesteps"][-1] == 300 and ("prompt/ratio" in progress) == (prompt != "none")
+    if prompt != "none":
+        assert np.nanmax(progress["prompt/ratio"]) > 0.0  # the predictor drove some training steps
+    model_class = DRQN if prompt == "none" else PromptedDRQN
+    assert type(model_class.load(folder / "model.zip")) is model_class
+    # The last evaluation and `marl eval` of the final model replay the same seeds greedily.
+    capsys.readouterr()
+    assert run(["eval", str(folder), "--episodes", "3"]) == 0
+    printed = float(capsys.readouterr().out.split("return ")[1].split(" ±")[0])
+    assert printed == pytest.approx(evaluations.results[-1].mean(), abs=0.005)
+
+
+def test_resume_a_drqn_run(tmp_path, capsys, monkeypatch):
+    original_train = DRQN.train
+
+    def interrupted_train(self, *args, **kwargs):
+        if self.num_timesteps >= 150:
+            raise KeyboardInterrupt
+        return original_train(self, *args, **kwargs)
+
+    monkeypatch.setattr(DRQN, "train", interrupted_train)
+    argv = ["train", "--algo", "drqn", "--env", "spread-1", "--seed", "1", "-n", "300", "-f", str(tmp_path)]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "--verbose", "0"]
+    assert run([*argv, "--params", *DRQN_TINY]) == 130
+    folder = tmp_path / "drqn" / "spread-1_1"
+    monkeypatch.setattr(DRQN, "train", original_train)
+    assert run(["train", "--resume", str(folder)]) == 0
+    assert DRQN.load(folder / "model.zip").num_timesteps >= 300
+    assert read_evaluations(folder).timesteps.tolist() == [100, 200, 300]
 
 
 def test_next_run_gets_the_next_index(runs):
@@ -304,6 +354,13 @@ def _config_only_folder(path: Path) -> Path:
     return path
 
 
+def _drqn_model_folder(path: Path) -> Path:
+    path.mkdir()
+    write_run_config(path, RunConfig("drqn", "spread-1", "none", 0, 300, 100, 2, 100, "cpu"))
+    DRQN("spread-1", replay_buffer_kwargs={"max_episode_length": 25}).save(path / "model.zip")
+    return path
+
+
 TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
 
 
@@ -315,6 +372,8 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         (["train", "--algo", "qmix", "--env", "spread-x"], 1, "spread-x"),
         (["train", "--algo", "qmix", "--env", "ant-3"], 1, "valid: spread-N"),
         (["train", "--algo", "qmix"], 1, "--env"),
+        (["train", "--algo", "drqn", "--env", "spread-3"], 1, "valid: spread-1, tag-1, CartPoleNoVel-v1"),
+        (["train", "--algo", "drqn", "--env", "spread-1", "--n-envs", "2"], 1, "--n-envs"),
         ([*TRAIN, "--prompt", "forest"], 2, "invalid choice: 'forest'"),
         ([*TRAIN, "-n", "-5"], 2, "must be an integer >= 1"),
         ([*TRAIN, "--params", "foo:1"], 1, "['foo']"),
@@ -337,6 +396,7 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         (["eval", "{config_only}", "--model", "best"], 1, "best_model.zip"),
         (["eval", "{config_only}", "--render", "out.mp4"], 1, ".gif"),
         (["eval", "{config_only}", "--episodes", "0"], 2, ">= 1"),
+        (["eval", "{drqn_run}", "--controller", "collaborative"], 1, "multi-agent algorithms, not drqn"),
         (["plot", "{missing}"], 1, "no run folder"),
         (["plot", "{empty}"], 1, "config.yml"),
         (["plot", "{config_only}"], 1, "no evaluations"),
@@ -347,6 +407,7 @@ def test_bad_input_exits_non_zero_with_one_line(tmp_path, capsys, argv, status, 
         "missing": str(tmp_path / "missing"),
         "empty": str(Path(tmp_path / "empty").resolve()),
         "config_only": str(_config_only_folder(tmp_path / "config_only")),
+        "drqn_run": str(_drqn_model_folder(tmp_path / "drqn_run")),
     }
     (tmp_path / "empty").mkdir()
     argv = [arg.format(**folders) for arg in argv]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import os
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -25,7 +26,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
-from sb3_ctx.drqn import DRQN, EpisodeSequenceBuffer, GruQPolicy, MaskVelocityWrapper, MlpGruPolicy
+from sb3_ctx.drqn import DRQN, EpisodeSequenceBuffer, GruQPolicy, MaskVelocityWrapper, MlpGruPolicy, PromptedDRQN
 
 th.set_num_threads(1)
 
@@ -412,10 +413,15 @@ def test_spread_1():
 def test_zoo_config_entries_build_models(env_id):
     import sb3_ctx.envs  # noqa: F401  (registers spread-1)
 
-    config, n_timesteps = resolve_hyperparameters(read_yaml(ZOO_CONFIG), env_id, DRQN)
+    # One entry serves both learners; prompt_config is PromptedDRQN's only.
+    config, n_timesteps = resolve_hyperparameters(read_yaml(ZOO_CONFIG), env_id, PromptedDRQN)
+    prompt_config = config.pop("prompt_config", None)
     model = DRQN(env_id, **config)
     assert n_timesteps is not None and model.sequence_length == config["sequence_length"]
     assert model.replay_buffer.capacity == config["buffer_size"] // model.replay_buffer.max_episode_length
+    if prompt_config is not None:
+        prompted = PromptedDRQN(env_id, prompt="tree", prompt_config=prompt_config, **config)
+        assert prompted.prompter.config.sample_width == prompt_config["sample_width"]
 
 
 # ---------------------------------------------------------------- save / load
@@ -443,6 +449,25 @@ def test_save_load_predicts_identically_and_resumes(tmp_path):
     assert loaded.sequence_length == FAST["sequence_length"] and loaded.double_q
     loaded.learn(100, reset_num_timesteps=False)
     assert loaded.num_timesteps == 400
+
+
+def test_save_is_atomic(tmp_path, monkeypatch):
+    model = DRQN(ENV_ID, **FAST)
+    model.save(tmp_path / "drqn")
+    model.save_replay_buffer(tmp_path / "buffer")
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
+    before = (tmp_path / "drqn.zip").read_bytes()
+
+    def crash(path, **kwargs):
+        Path(path).write_bytes(b"half a zip")
+        raise OSError("disk full")
+
+    monkeypatch.setattr("stable_baselines3.common.base_class.save_to_zip_file", crash)
+    with pytest.raises(OSError, match="disk full"):
+        model.save(tmp_path / "drqn.zip")
+    # The old file is intact and no temporary file is left behind.
+    assert (tmp_path / "drqn.zip").read_bytes() == before
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
 
 
 def test_policy_alone_saves_and_loads(tmp_path):

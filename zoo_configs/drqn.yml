@@ -1,5 +1,7 @@
-# DRQN hyperparameters in rl-zoo's format: one entry per gymnasium id, keys are DRQN's constructor
-# arguments plus n_timesteps. The source of each value is named on its line.
+# DRQN and PromptedDRQN hyperparameters in rl-zoo's format: one entry per gymnasium id, keys are the
+# constructor arguments plus n_timesteps. `prompt_config` is used only by PromptedDRQN (`marl train --algo drqn
+# --prompt tree|pool`): plain and prompted runs share every other hyperparameter. The source of each value is
+# named on its line (Table 3 = the paper's Table 3).
 
 # CartPole-v1 with the velocities masked (registered by `import sb3_ctx.drqn`): a POMDP that needs memory.
 # Used by the slow test tests/test_drqn.py::test_drqn_learns_masked_cartpole (mean return >= 150 in 100k steps).
@@ -46,3 +48,12 @@ spread-1:
   max_grad_norm: 10               # SPEC "Defaults"
   double_q: true                  # SPEC "Defaults"
   loss: mse                       # pymarl's squared TD error
+  prompt_config:
+    switch_threshold: 0.1         # Table 3: minimum observation similarity
+    sample_width: 15              # Table 3
+    prune_width: 7                # Table 3
+    max_depth: 25                 # Table 3 (Spread)
+    prune_depth: 13               # Table 3 (Spread)
+    predictor_train_interval: 400 # Table 3: sample interval
+    warmup_episodes: 40           # ours: 1000 steps of the plain learner before the first tree
+    n_routes: 32                  # ours (the paper's K is not given)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import pathlib
 import pickle
 import zipfile
@@ -381,6 +382,29 @@ class DRQN(OffPolicyAlgorithm):
             progress_bar=progress_bar,
         )
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: list[str] | None = None,
+        include: list[str] | None = None,
+    ) -> None:
+        """
+        SB3's ``save``, written to a temporary file and renamed, so a crash never leaves half a zip.
+
+        :param path: The zip file (``.zip`` is appended when it has no suffix) or an open file.
+        :param exclude: Attributes not to save, on top of the defaults.
+        :param include: Attributes to save that would be excluded.
+        """
+        _write_atomically(path, "zip", lambda target: super(DRQN, self).save(target, exclude, include))
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """
+        SB3's ``save_replay_buffer``, written to a temporary file and renamed.
+
+        :param path: The pickle file (``.pkl`` is appended when it has no suffix) or an open file.
+        """
+        _write_atomically(path, "pkl", super().save_replay_buffer)
+
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """
         Load a replay buffer saved with ``save_replay_buffer``.
@@ -435,6 +459,22 @@ class DRQN(OffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
+
+
+def _write_atomically(path: str | pathlib.Path | io.BufferedIOBase, suffix: str, write: Any) -> None:
+    """Call ``write`` on a temporary file next to ``path`` (SB3's default ``suffix`` added), then rename it."""
+    if not isinstance(path, (str, os.PathLike)):
+        write(path)
+        return
+    target = pathlib.Path(path)
+    if target.suffix == "":
+        target = target.with_name(f"{target.name}.{suffix}")
+    temporary = target.with_name(f"{target.name}.tmp")
+    try:
+        write(temporary)
+        os.replace(temporary, target)
+    finally:
+        temporary.unlink(missing_ok=True)
 
 
 def _check_hyperparameters(**values: Any) -> None:
