@@ -85,12 +85,13 @@ def evaluate_run(spec: RunSpec, folder: Path, episodes: int) -> dict[str, Any] |
 
 
 def prompted_runs(results: Path, only: Sequence[str]) -> list[tuple[RunSpec, Path]]:
-    """:return: The main grid's prompted runs that have a run folder, with those folders."""
+    """:return: The main grid's prompted multi-agent runs that have a run folder, with those folders."""
     plan = load_plan(results)
     main_grid = {run_id for ids in plan.methods.values() for run_id in ids}
     found = []
     for spec in plan.runs:
-        if spec.run_id not in main_grid or spec.prompt == PROMPT_NONE:
+        # The single-agent learners have no collaborative evaluation (their predictor acts in training only).
+        if spec.run_id not in main_grid or spec.prompt == PROMPT_NONE or spec.algo not in ALGOS:
             continue
         if only and not any(text in spec.run_id for text in only):
             continue

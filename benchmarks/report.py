@@ -322,7 +322,7 @@ class Report:
         self.profile = self.plan.profile
         self.partial = partial
         self.runs = load_runs(results, self.plan, partial)
-        self.random = random_baselines(results, self.profile.tasks, self.profile.random_episodes)
+        self.random = random_baselines(results, self.profile.all_tasks, self.profile.random_episodes)
         summary_path = results / SUMMARY_FILE
         self.summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
         collaborative_path = results / COLLABORATIVE_FILE
@@ -331,10 +331,18 @@ class Report:
         )
         self.methods = [
             (task, algo, prompt)
-            for task in self.profile.tasks
-            for algo in self.profile.algos
-            for prompt in sorted(self.profile.prompts, key=PROMPT_ORDER.index)
+            for task in self.profile.all_tasks
+            for algo in self.profile.grid_of(task)[0]
+            for prompt in self.prompts_of(task)
         ]
+
+    def prompts_of(self, task: str) -> list[str]:
+        """:return: The prompt modes run on ``task``, in the paper's column order."""
+        return sorted(self.profile.grid_of(task)[1], key=PROMPT_ORDER.index)
+
+    def tasks_of(self, algo: str) -> list[str]:
+        """:return: The tasks ``algo`` runs on (the main grid's or the single-agent comparison's)."""
+        return [task for task in self.profile.all_tasks if algo in self.profile.grid_of(task)[0]]
 
     # -- per method ------------------------------------------------------------------------------------
 
@@ -396,10 +404,12 @@ class Report:
         :param column: ``None`` for the greedy evaluation return, else a ``progress.csv`` column.
         :return: Markdown.
         """
-        prompts = sorted(self.profile.prompts, key=PROMPT_ORDER.index)
+        tasks = self.tasks_of(algo)
+        prompts = self.prompts_of(tasks[0])
         header = ["task", "steps", *(method_label(algo, p) for p in prompts)]
         rows = []
-        for task in self.profile.tasks:
+        for task in tasks:
+            n_seeds = len(self.profile.grid_of(task)[2])
             for step in self.profile.report_steps:
                 cells, counts = [], []
                 for prompt in prompts:
@@ -409,27 +419,27 @@ class Report:
                     cells.append(mean_std(values))
                     counts.append(len(values))
                 texts = bold_best(cells)
-                texts = [t if n in (0, len(self.profile.seeds)) else f"{t} (n={n})" for t, n in zip(texts, counts)]
+                texts = [t if n in (0, n_seeds) else f"{t} (n={n})" for t, n in zip(texts, counts)]
                 rows.append([task, format_steps(step), *texts])
         return markdown_table(header, rows)
 
     def threshold_rows(self) -> list[dict[str, Any]]:
         """:return: Per (task, algo): random and plain-final returns, the target, steps per mode, speed-ups."""
         rows = []
-        for task in self.profile.tasks:
-            for algo in self.profile.algos:
+        for task in self.profile.all_tasks:
+            for algo in self.profile.grid_of(task)[0]:
                 plain = self.eval_curve(self.method_runs(task, algo, PROMPT_NONE))
                 target = self.threshold(task, algo)
                 row: dict[str, Any] = {"task": task, "algo": algo, "random": self.random[task]["mean"]}
                 row["plain_final"] = None if plain is None else float(plain.mean[-1])
                 row["threshold"] = target
                 row["steps"], row["speedup"] = {}, {}
-                for prompt in self.profile.prompts:
+                for prompt in self.prompts_of(task):
                     curve = self.eval_curve(self.method_runs(task, algo, prompt))
                     row["steps"][prompt] = (
                         None if curve is None or target is None else first_step_reaching(curve, target)
                     )
-                for prompt in self.profile.prompts:
+                for prompt in self.prompts_of(task):
                     if prompt != PROMPT_NONE:
                         row["speedup"][prompt] = speedup(row["steps"].get(PROMPT_NONE), row["steps"][prompt])
                 rows.append(row)
@@ -437,7 +447,7 @@ class Report:
 
     def threshold_table(self, rows: Sequence[dict[str, Any]]) -> str:
         """:return: Markdown of :meth:`threshold_rows`."""
-        prompts = sorted(self.profile.prompts, key=PROMPT_ORDER.index)
+        prompts = sorted({p for task in self.profile.all_tasks for p in self.prompts_of(task)}, key=PROMPT_ORDER.index)
         prompted = [p for p in prompts if p != PROMPT_NONE]
         header = ["task", "algo", "random", "plain final", "threshold"]
         header += [f"{MODE_NAMES[p]} steps" for p in prompts]
@@ -452,7 +462,7 @@ class Report:
                 cells += [NO_VALUE] * (len(prompts) + len(prompted))
             else:
                 cells.append(f"{row['threshold']:.2f}")
-                cells += [format_steps(row["steps"].get(p)) for p in prompts]
+                cells += [format_steps(row["steps"][p]) if p in row["steps"] else NO_VALUE for p in prompts]
                 cells += [format_ratio(row["speedup"].get(p)) for p in prompted]
             lines.append(cells)
         return markdown_table(header, lines)
@@ -658,11 +668,11 @@ class Report:
         :param prompted_only: Leave out the plain learners (prompting diagnostics).
         :return: Whether anything was drawn (nothing is written otherwise).
         """
-        figure, axes = _figure(len(self.profile.tasks))
+        figure, axes = _figure(len(self.profile.all_tasks))
         drawn = False
-        for ax, task in zip(axes, self.profile.tasks):
-            for index, algo in enumerate(self.profile.algos):
-                for prompt in sorted(self.profile.prompts, key=PROMPT_ORDER.index):
+        for ax, task in zip(axes, self.profile.all_tasks):
+            for index, algo in enumerate(self.profile.grid_of(task)[0]):
+                for prompt in self.prompts_of(task):
                     if prompted_only and prompt == PROMPT_NONE:
                         continue
                     runs = self.method_runs(task, algo, prompt)
@@ -798,6 +808,17 @@ class Report:
         (self.results / REPORT_FILE).write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
         return data
 
+    def _single_agent_note(self) -> str:
+        grid = self.profile.single_agent
+        if grid is None:
+            return ""
+        return (
+            f"Single-agent comparison (the paper's DRQN vs PromptedDRQN): {', '.join(a.upper() for a in grid.algos)} "
+            f"× {'/'.join(grid.prompts)} on {', '.join(grid.tasks)}, seeds {', '.join(map(str, grid.seeds))}, same "
+            "budget and evaluation schedule, evaluated by SB3's `EvalCallback` (greedy, the same episode seeds at "
+            "every evaluation); its rows appear in every table below.\n"
+        )
+
     def _collaborative_markdown(self, figures: dict[str, Path], table: str) -> str:
         command = f"python benchmarks/collaborative.py --results {_display(self.results)}"
         return "\n".join(
@@ -870,12 +891,13 @@ class Report:
             f"the utility policy (no predictor) every {format_steps(profile.eval_freq)} steps on separate eval envs, "
             f"{profile.eval_episodes} episodes per point; plain and prompted runs share every hyperparameter of "
             f"`zoo_configs/<algo>.yml`.{grid_time}\n",
+            self._single_agent_note(),
             "Mean ± std over seeds. The random policy's return is measured here "
             f"({profile.random_episodes} uniform-random episodes per task, `{RANDOM_FILE}`).\n",
             "## Greedy evaluation return\n",
             image("eval", "greedy evaluation return, mean ± std over seeds"),
         ]
-        for number, algo in enumerate(profile.algos, start=1):
+        for number, algo in enumerate(profile.all_algos, start=1):
             parts.append(
                 f"**Table {number}: {algo.upper()}**, evaluation return at fixed steps (best per row in bold)\n"
             )
@@ -894,7 +916,7 @@ class Report:
             "is the measure of the learned policy.\n",
             image("train", "training-episode return"),
         ]
-        for algo in profile.algos:
+        for algo in profile.all_algos:
             parts.append(f"**{algo.upper()}**, training-episode return at fixed steps\n")
             parts.append(self.return_table(algo, TRAIN_RETURN) + "\n")
         parts += [

@@ -40,7 +40,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from marl.cli import ALGOS, PROMPTS, constructor_keywords, parse_params
+from marl.cli import ALGOS, PROMPTS, parse_params, run_hyperparameters
 from marl.run_folder import (
     CONFIG_FILE,
     FINAL_MODEL_FILE,
@@ -50,9 +50,9 @@ from marl.run_folder import (
     read_run_config,
     run_group_folder,
 )
-from sb3_ctx.common.zoo_config import load_yaml_file, read_yaml, resolve_hyperparameters
-from sb3_ctx.envs import parse_task_id
-from sb3_ctx.prompting.config import PromptConfig
+from marl.single_agent import SINGLE_AGENT_ALGOS
+from sb3_ctx.common.zoo_config import load_yaml_file
+from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PROFILE_DIR = Path("zoo_configs") / "profiles"
@@ -198,6 +198,43 @@ class Ablation:
 
 
 @dataclass(frozen=True)
+class SingleAgentGrid:
+    """
+    The single-agent comparison of a profile (the paper's DRQN vs PromptedDRQN), run like the main grid.
+
+    :param algos: Single-agent algorithms (``marl train --algo drqn``).
+    :param prompts: Prompt modes.
+    :param tasks: Single-agent task ids (``spread-1``, ``tag-1``).
+    :param seeds: Seeds; the main grid's when the profile gives none.
+    """
+
+    algos: tuple[str, ...]
+    prompts: tuple[str, ...]
+    tasks: tuple[str, ...]
+    seeds: tuple[int, ...]
+
+    REQUIRED = ("algos", "prompts", "tasks")
+    OPTIONAL = ("seeds",)
+
+    @classmethod
+    def from_dict(cls, data: Any, seeds: tuple[int, ...], source: str) -> SingleAgentGrid:
+        """
+        :param data: The profile's ``single_agent`` mapping.
+        :param seeds: The main grid's seeds (the default).
+        :param source: The profile file, for error messages.
+        :return: The validated grid.
+        """
+        where = f"{source}: single_agent"
+        data = _check_keys(data, cls.REQUIRED, cls.OPTIONAL, where)
+        return cls(
+            algos=_choice_list(data["algos"], list(SINGLE_AGENT_ALGOS), f"{where}: algos"),
+            prompts=_choice_list(data["prompts"], PROMPTS, f"{where}: prompts"),
+            tasks=_choice_list(data["tasks"], SINGLE_AGENT_TASKS, f"{where}: tasks"),
+            seeds=_int_list(data["seeds"], f"{where}: seeds") if "seeds" in data else seeds,
+        )
+
+
+@dataclass(frozen=True)
 class Profile:
     """
     An experiment grid as read from a profile file.
@@ -215,6 +252,7 @@ class Profile:
     :param random_episodes: Episodes of the uniform-random policy per task (the report's 0 % mark).
     :param params: ``--params`` for every run, plain and prompted alike.
     :param ablations: The ablation grids.
+    :param single_agent: The single-agent comparison, if the profile has one.
     """
 
     name: str
@@ -230,9 +268,29 @@ class Profile:
     random_episodes: int = 100
     params: dict[str, Any] = field(default_factory=dict)
     ablations: tuple[Ablation, ...] = ()
+    single_agent: SingleAgentGrid | None = None
 
     REQUIRED = ("name", "budget", "seeds", "algos", "prompts", "tasks", "eval_freq", "eval_episodes", "save_freq")
-    OPTIONAL = ("report_steps", "random_episodes", "params", "ablations")
+    OPTIONAL = ("report_steps", "random_episodes", "params", "ablations", "single_agent")
+
+    @property
+    def all_tasks(self) -> tuple[str, ...]:
+        """:return: The main grid's tasks, then the single-agent comparison's."""
+        return self.tasks + (() if self.single_agent is None else self.single_agent.tasks)
+
+    @property
+    def all_algos(self) -> tuple[str, ...]:
+        """:return: The main grid's algorithms, then the single-agent comparison's."""
+        return self.algos + (() if self.single_agent is None else self.single_agent.algos)
+
+    def grid_of(self, task: str) -> tuple[tuple[str, ...], tuple[str, ...], tuple[int, ...]]:
+        """:return: The algorithms, prompt modes and seeds run on ``task``."""
+        if task in self.tasks:
+            return self.algos, self.prompts, self.seeds
+        grid = self.single_agent
+        if grid is None or task not in grid.tasks:
+            raise KeyError(f"task {task!r} is not in profile {self.name!r}")
+        return grid.algos, grid.prompts, grid.seeds
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "profile") -> Profile:
@@ -257,10 +315,12 @@ class Profile:
         random_episodes = _positive_int(data.get("random_episodes", 100), f"{source}: random_episodes")
         if random_episodes < 100:
             raise ValueError(f"{source}: random_episodes must be >= 100 (a stable 0 % mark), got {random_episodes}")
+        seeds = _int_list(data["seeds"], f"{source}: seeds")
+        single_agent = data.get("single_agent")
         return cls(
             name=str(data["name"]),
             budget=budget,
-            seeds=_int_list(data["seeds"], f"{source}: seeds"),
+            seeds=seeds,
             algos=_choice_list(data["algos"], list(ALGOS), f"{source}: algos"),
             prompts=_choice_list(data["prompts"], PROMPTS, f"{source}: prompts"),
             tasks=_task_list(data["tasks"], f"{source}: tasks"),
@@ -271,6 +331,7 @@ class Profile:
             random_episodes=random_episodes,
             params=dict(params),
             ablations=tuple(Ablation.from_dict(name, grid) for name, grid in ablations.items()),
+            single_agent=None if single_agent is None else SingleAgentGrid.from_dict(single_agent, seeds, source),
         )
 
     def with_budget(self, budget: int) -> Profile:
@@ -283,6 +344,8 @@ class Profile:
         """:return: A plain mapping (tuples as lists), the profile part of ``plan.json``."""
         data = asdict(self)
         data["ablations"] = {a["name"]: {k: a[k] for k in Ablation.KEYS} for a in data["ablations"]}
+        if data["single_agent"] is None:
+            del data["single_agent"]  # the plan of a profile without one reads as before
         return json.loads(json.dumps(data))
 
 
@@ -445,14 +508,8 @@ def resolved_hyperparameters(algo: str, prompt: str, task: str, params: Sequence
     :param params: ``--params`` overrides.
     :return: Constructor arguments, with the full ``prompt_config`` for prompted runs and none for plain ones.
     """
-    path = REPO_ROOT / zoo_config(algo)
     overrides = parse_params([f"{key}:{format_param_value(value)}" for key, value in params])
-    hyperparameters, _ = resolve_hyperparameters(
-        read_yaml(path), task, constructor_keywords(ALGOS[algo]), overrides, source=str(zoo_config(algo))
-    )
-    prompt_config = hyperparameters.pop("prompt_config", None)
-    if prompt != PROMPT_NONE:
-        hyperparameters["prompt_config"] = PromptConfig.from_dict(prompt_config).to_dict()
+    hyperparameters, _ = run_hyperparameters(algo, task, prompt, REPO_ROOT / zoo_config(algo), overrides)
     return hyperparameters
 
 
@@ -477,11 +534,12 @@ def expand(profile: Profile) -> Plan:
         return runs.setdefault(run_id, new)
 
     methods: dict[str, list[str]] = {}
-    for task in profile.tasks:
-        for algo in profile.algos:
+    for task in profile.all_tasks:
+        algos, prompts, seeds = profile.grid_of(task)
+        for algo in algos:
             resolved_hyperparameters(algo, PROMPT_NONE, task, common)  # a bad profile param fails before any run
-            for prompt in profile.prompts:
-                ids = [spec(algo, prompt, task, seed, (), "").run_id for seed in profile.seeds]
+            for prompt in prompts:
+                ids = [spec(algo, prompt, task, seed, (), "").run_id for seed in seeds]
                 methods[method_key(task, algo, prompt)] = ids
     ablations: dict[str, list[tuple[Any, list[str]]]] = {}
     for ablation in profile.ablations:
@@ -503,7 +561,8 @@ def expand(profile: Profile) -> Plan:
 
 def write_plan(plan: Plan, results: Path) -> None:
     """
-    Write ``plan.json``, refusing a results folder that holds another plan (runs of two grids would mix).
+    Write ``plan.json``, refusing a results folder that holds another plan (runs of two grids would mix). A
+    plan that keeps every run of the folder's plan unchanged and adds some (a profile that grew) replaces it.
 
     :param plan: The plan.
     :param results: The results folder.
@@ -512,13 +571,16 @@ def write_plan(plan: Plan, results: Path) -> None:
     data = plan.to_dict()
     if path.is_file():
         previous = json.loads(path.read_text())
-        if previous != data:
+        if previous == data:
+            return
+        planned = {run["run_id"]: run for run in data["runs"]}
+        if not all(planned.get(run["run_id"]) == run for run in previous["runs"]):
             raise ValueError(
                 f"{path} holds another plan (profile {previous['profile']['name']!r}, budget "
                 f"{previous['profile']['budget']}); use another --results folder for profile {plan.profile.name!r} "
                 f"with budget {plan.profile.budget}, or delete {path}"
             )
-        return
+        print(f"{path}: the profile grew by {len(planned) - len(previous['runs'])} runs; plan updated")
     results.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
 

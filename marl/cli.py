@@ -309,6 +309,39 @@ def constructor_keywords(algorithm: type[MultiAgentAlgorithm]) -> Callable[..., 
     return keywords
 
 
+def run_hyperparameters(
+    algo: str, env: str, prompt: str, conf: Path, params: dict[str, Any]
+) -> tuple[dict[str, Any], int | None]:
+    """
+    The constructor arguments of one run: the zoo config's entry for ``env`` with ``--params`` on top.
+
+    Plain and prompted runs share every argument; a prompted run also gets the full ``prompt_config`` (so its
+    ``config.yml`` records every prompting setting), a plain one none.
+
+    :param algo: A ``--algo`` choice.
+    :param env: Task id (or, for the single-agent learners, gymnasium id); an unknown one names the valid ones.
+    :param prompt: ``"none"``, ``"tree"`` or ``"pool"``.
+    :param conf: The zoo config file.
+    :param params: Overrides from :func:`parse_params`.
+    :return: The arguments and the entry's ``n_timesteps`` (``None`` if it has none).
+    """
+    if algo in SINGLE_AGENT_ALGOS:
+        check_single_agent_env(algo, env)
+        # The prompted class takes every argument of the plain one, plus prompt_config.
+        algorithm: Callable[..., Any] = SINGLE_AGENT_ALGOS[algo][1]
+    else:
+        parse_task_id(env)
+        algorithm = constructor_keywords(ALGOS[algo])
+    hyperparameters, n_timesteps = resolve_hyperparameters(read_yaml(conf), env, algorithm, params, source=str(conf))
+    owned = sorted(set(hyperparameters) & set(FLAG_OWNED))
+    if owned:
+        raise ValueError(f"{owned} must be set by {', '.join(FLAG_OWNED[k] for k in owned)}, not in {conf} or --params")
+    prompt_config = hyperparameters.pop("prompt_config", None)
+    if prompt != PROMPT_NONE:
+        hyperparameters["prompt_config"] = PromptConfig.from_dict(prompt_config).to_dict()
+    return hyperparameters, n_timesteps
+
+
 def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     """
     The run's settings from the flags and the zoo config, validated (but no model built yet).
@@ -318,29 +351,12 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     """
     if args.algo is None or args.env is None:
         raise ValueError("marl train needs --algo and --env (or --resume FOLDER)")
-    single_agent = args.algo in SINGLE_AGENT_ALGOS
-    if single_agent:
-        check_single_agent_env(args.algo, args.env)
-        if args.n_envs is not None:
-            raise ValueError(f"--n-envs is for the multi-agent algorithms; {args.algo} steps one env")
-        # The prompted class takes every argument of the plain one, plus prompt_config.
-        algorithm: Callable[..., Any] = SINGLE_AGENT_ALGOS[args.algo][1]
-    else:
-        parse_task_id(args.env)  # an unknown task id fails here, naming the valid ones
-        algorithm = constructor_keywords(ALGOS[args.algo])
+    if args.algo in SINGLE_AGENT_ALGOS and args.n_envs is not None:
+        raise ValueError(f"--n-envs is for the multi-agent algorithms; {args.algo} steps one env")
     conf = Path(args.conf) if args.conf is not None else default_conf_path(args.algo)
     params = parse_params(args.params or [])
-    hyperparameters, n_timesteps = resolve_hyperparameters(
-        read_yaml(conf), args.env, algorithm, params, source=str(conf)
-    )
-    owned = sorted(set(hyperparameters) & set(FLAG_OWNED))
-    if owned:
-        raise ValueError(f"{owned} must be set by {', '.join(FLAG_OWNED[k] for k in owned)}, not in {conf} or --params")
     prompt = args.prompt or PROMPT_NONE
-    prompt_config = hyperparameters.pop("prompt_config", None)
-    if prompt != PROMPT_NONE:
-        # The full config goes into config.yml, so a run records every prompting setting it used.
-        hyperparameters["prompt_config"] = PromptConfig.from_dict(prompt_config).to_dict()
+    hyperparameters, n_timesteps = run_hyperparameters(args.algo, args.env, prompt, conf, params)
     if args.n_envs is not None:
         hyperparameters["n_envs"] = args.n_envs
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else n_timesteps

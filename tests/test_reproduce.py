@@ -42,9 +42,12 @@ def _profile(**changes):
 
 def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
     plan = reproduce.expand(reproduce.load_profile("quick"))
-    # 3 tasks x 2 algos x 3 modes x 3 seeds = 54 main runs; ablations add 4 + 4 + 1 new variants x 2 seeds = 18.
-    assert len(plan.runs) == 72
-    assert len(plan.methods) == 18 and all(len(ids) == 3 for ids in plan.methods.values())
+    # 3 tasks x 2 algos x 3 modes x 3 seeds = 54 main runs; ablations add 4 + 4 + 1 new variants x 2 seeds = 18;
+    # the single-agent comparison DRQN x 3 modes x 3 seeds on spread-1 another 9.
+    assert len(plan.runs) == 72 + 9
+    assert len(plan.methods) == 18 + 3 and all(len(ids) == 3 for ids in plan.methods.values())
+    assert plan.methods["spread-1/drqn/tree"] == [f"drqn_tree/spread-1/seed{seed}" for seed in (0, 1, 2)]
+    assert plan.profile.all_tasks == ("spread-3", "tag-3", "reference-5", "spread-1")
     assert {run.budget for run in plan.runs} == {50_000}
     assert {run.eval_freq for run in plan.runs} == {2500} and {run.eval_episodes for run in plan.runs} == {20}
     # The zoo config's own values are the main grid's runs, not trained twice.
@@ -64,9 +67,21 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
 
 def test_paper_profile_has_five_seeds_and_the_full_budget():
     plan = reproduce.expand(reproduce.load_profile("paper"))
-    assert len(plan.runs) == 3 * 2 * 3 * 5 + (4 + 4 + 1) * 5
+    assert len(plan.runs) == 3 * 2 * 3 * 5 + (4 + 4 + 1) * 5 + 3 * 5
     assert {run.budget for run in plan.runs} == {800_000}
     assert plan.profile.report_steps == (5000, 50_000, 300_000, 700_000, 800_000)
+
+
+def test_a_grown_profile_keeps_the_results_of_the_old_one(tmp_path, capsys):
+    smaller = reproduce.expand(_profile())
+    reproduce.write_plan(smaller, tmp_path)
+    grown = reproduce.expand(_profile(single_agent={"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-1"]}))
+    reproduce.write_plan(grown, tmp_path)
+    assert "grew by 2 runs" in capsys.readouterr().out
+    assert reproduce.load_plan(tmp_path).methods["spread-1/drqn/none"] == ["drqn/spread-1/seed0", "drqn/spread-1/seed1"]
+    # A plan that changes a run of the folder's plan is refused.
+    with pytest.raises(ValueError, match="holds another plan"):
+        reproduce.write_plan(reproduce.expand(_profile(eval_freq=250)), tmp_path)
 
 
 def test_budget_override_keeps_report_steps_below_it():
@@ -84,6 +99,9 @@ def test_budget_override_keeps_report_steps_below_it():
         ({"report_steps": [500, 2000]}, "report_steps must be <= the budget 1000"),
         ({"random_episodes": 20}, "random_episodes must be >= 100"),
         ({"tasks": ["spread-3", "tig-3"]}, "tig"),
+        ({"single_agent": {"algos": ["qmix"], "prompts": ["none"], "tasks": ["spread-1"]}}, "valid ones are ['drqn']"),
+        ({"single_agent": {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-3"]}}, "'spread-1', 'tag-1'"),
+        ({"single_agent": {"algos": ["drqn"], "tasks": ["spread-1"]}}, "missing keys ['prompts']"),
     ],
 )
 def test_bad_profiles_name_what_is_wrong(changes, message):
@@ -184,8 +202,9 @@ def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):
     results = tmp_path / "results"
     assert reproduce.main(["--profile", "smoke", "--results", str(results), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "5 runs planned, 5 selected, 0 complete, 5 to run" in out
-    assert out.count("  new      ") == 5 and "--params batch_size:8" in out
+    assert "7 runs planned, 7 selected, 0 complete, 7 to run" in out
+    assert out.count("  new      ") == 7 and "--params batch_size:8" in out
+    assert "train --algo drqn --env spread-1 --prompt tree" in out
     assert not results.exists()
 
 
@@ -193,7 +212,7 @@ def test_only_selects_runs_by_id():
     plan = reproduce.expand(reproduce.load_profile("smoke"))
     ids = [spec.run_id for spec in reproduce.select_runs(plan, ["iql"])]
     assert ids == ["iql/spread-3/seed0", "iql_tree/spread-3/seed0"]
-    assert len(reproduce.select_runs(plan, ablations=False)) == 4
+    assert len(reproduce.select_runs(plan, ablations=False)) == 6
 
 
 # ---- report arithmetic -----------------------------------------------------------------------------------
@@ -299,6 +318,25 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert report.main(["--results", str(results), "--out", str(out), "--partial"]) == 0
     assert "## Collaborative controller" in out.read_text()
     assert (out.parent / "smoke_collaborative.png").stat().st_size > 1000
+
+
+def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "docs" / "results.md"
+    assert reproduce.main(["--profile", "smoke", "--results", str(results), "--jobs", "2", "--only", "drqn"]) == 0
+    plan = reproduce.load_plan(results)
+    for run_id in ("drqn/spread-1/seed0", "drqn_tree/spread-1/seed0"):
+        spec = plan.run(run_id)
+        assert reproduce.inspect_run(spec, results).action == "complete"
+    assert report.main(["--results", str(results), "--out", str(out), "--partial"]) == 0
+    text = out.read_text()
+    assert "**Table 3: DRQN**" in text and "| spread-1 | 1.2k |" in text and "DRQN+tree" in text
+    data = json.loads((results / report.REPORT_FILE).read_text())
+    assert data["methods"]["spread-1/drqn/tree"]["seeds"] == [0]
+    assert "spread-1" in data["random_policy"]
+    (row,) = [row for row in data["steps_to_threshold"] if row["algo"] == "drqn"]
+    assert row["task"] == "spread-1" and set(row["steps"]) == {"none", "tree"}
+    # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
+    assert collaborative.main(["--results", str(results)]) == 0
 
 
 # ---- agent scaling ---------------------------------------------------------------------------------------

@@ -2,12 +2,6 @@
 #   python benchmarks/reproduce.py --profile paper --results results/paper --jobs <cores>
 #   python benchmarks/report.py --results results/paper --out docs/results_paper.md
 # 5 seeds x 800k steps as in the paper. Same hyperparameters for plain and prompted runs (zoo_configs/<algo>.yml).
-#
-# Not in this grid: the paper's single-agent DRQN vs PromptedDRQN comparison on spread-1. The harness runs
-# `marl train` only; that comparison runs on its own, with the paper's 5 seeds and budget:
-#   python benchmarks/drqn_spread1.py --steps 800000 --seeds 0 1 2 3 4 --jobs <cores> --out docs/drqn_spread1.png
-# Once DRQN has a command line writing the same run folders (config.yml, evaluations.npz, model.zip,
-# checkpoints/), it can become an `algos` entry here.
 name: paper
 budget: 800000                # the paper's x axis (Fig. 4)
 seeds: [0, 1, 2, 3, 4]        # the paper: 5 seeds
@@ -19,6 +13,12 @@ eval_episodes: 20
 save_freq: 50000
 report_steps: [5000, 50000, 300000, 700000, 800000]  # the paper's Table 1-2 columns, plus the budget end
 random_episodes: 500
+
+# The paper's single-agent comparison, DRQN vs PromptedDRQN on spread-1 (zoo_configs/drqn.yml), same seeds and budget.
+single_agent:
+  algos: [drqn]
+  prompts: [none, tree, pool]
+  tasks: [spread-1]
 
 ablations:
   switch_threshold:

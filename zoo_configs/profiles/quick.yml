@@ -15,6 +15,13 @@ save_freq: 10000              # checkpoint (model + replay buffer) every 10k ste
 report_steps: [5000, 10000, 25000, 50000]  # table columns; 5k/10k/25k/50k are where SPEC quotes epymarl's QMIX
 random_episodes: 200          # uniform-random policy episodes per task, the 0 % mark of steps-to-threshold
 
+# The paper's single-agent comparison, DRQN vs PromptedDRQN (zoo_configs/drqn.yml), with the same budget, seeds
+# and evaluation schedule: `marl train --algo drqn --env spread-1 --prompt none|tree|pool`.
+single_agent:
+  algos: [drqn]
+  prompts: [none, tree, pool]
+  tasks: [spread-1]
+
 # Ablations: small grids on one algorithm + prompt mode + task, each varying one setting (`--params KEY:VALUE`).
 # A value equal to the zoo config's own is the main grid's run, shared rather than trained twice.
 ablations:

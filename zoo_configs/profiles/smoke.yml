@@ -18,6 +18,11 @@ params:
   prompt_config.warmup_episodes: 8      # build the tree after 8 episodes instead of 40
   prompt_config.predictor_train_interval: 200
 
+single_agent:
+  algos: [drqn]
+  prompts: [none, tree]
+  tasks: [spread-1]
+
 ablations:
   switch_threshold:
     title: Switch threshold (paper Fig. 8)
