@@ -812,9 +812,10 @@ class Report:
         grid = self.profile.single_agent
         if grid is None:
             return ""
+        algos, seeds = ", ".join(a.upper() for a in grid.algos), ", ".join(map(str, grid.seeds))
         return (
-            f"Single-agent comparison (the paper's DRQN vs PromptedDRQN): {', '.join(a.upper() for a in grid.algos)} "
-            f"× {'/'.join(grid.prompts)} on {', '.join(grid.tasks)}, seeds {', '.join(map(str, grid.seeds))}, same "
+            f"Single-agent comparison (the paper's DRQN vs PromptedDRQN): {algos} {TIMES} {'/'.join(grid.prompts)} "
+            f"on {', '.join(grid.tasks)}, seeds {seeds}, same "
             "budget and evaluation schedule, evaluated by SB3's `EvalCallback` (greedy, the same episode seeds at "
             "every evaluation); its rows appear in every table below.\n"
         )
