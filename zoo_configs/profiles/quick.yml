@@ -26,13 +26,13 @@ single_agent:
 # A value equal to the zoo config's own is the main grid's run, shared rather than trained twice.
 ablations:
   switch_threshold:
-    title: Switch threshold (paper Fig. 8)
+    title: Switch threshold (paper Fig. 8; null = the Eq. 12 schedule, d_start 0.05, d_end 0.2)
     algo: qmix
     prompt: tree
     task: spread-3
     seeds: [0, 1]
     param: prompt_config.switch_threshold
-    values: [0.0, 0.1, 0.2, 0.3, 0.4]
+    values: [0.0, 0.1, 0.2, 0.3, 0.4, null]
   sample_width:
     title: Sample width (paper Fig. 14; prune_width 7 <= every width)
     algo: qmix
