@@ -42,6 +42,7 @@ from reproduce import (
     Plan,
     RunSpec,
     find_run_folder,
+    format_param_value,
     is_complete,
     load_plan,
     method_key,
@@ -539,7 +540,7 @@ class Report:
         formatted = [bold_best(column) for column in columns]
         lines = []
         for i, row in enumerate(rows):
-            cells = [f"{ablation.param.split('.')[-1]} = {row['value']}", str(row["runs"])]
+            cells = [f"{ablation.param.split('.')[-1]} = {format_param_value(row['value'])}", str(row["runs"])]
             cells += [column[i] for column in formatted]
             cells.append(NO_VALUE if target is None else format_steps(row["steps_to_threshold"]))
             cells += [format_mean_std(row["ratio_mean"], 3), format_mean_std(row["tree_nodes"], 0)]
@@ -734,7 +735,8 @@ class Report:
                 curve = self.eval_curve([self.runs[i] for i in ids if i in self.runs])
                 color = next(colors)
                 if curve is not None:
-                    _band(ax, curve, f"{ablation.param.split('.')[-1]}={value} ({curve.n_runs})", color, "-")
+                    label = f"{ablation.param.split('.')[-1]}={format_param_value(value)} ({curve.n_runs})"
+                    _band(ax, curve, label, color, "-")
                     drawn = True
             _finish_axes(ax, ablation.title, "greedy evaluation return")
         figure.suptitle("Ablations: greedy evaluation return")
