@@ -235,17 +235,21 @@ def first_step_reaching(curve: SeedCurve, threshold: float) -> float | None:
     return float(curve.x[reached[0]]) if len(reached) else None
 
 
-def threshold_return(random_return: float, plain_final: float, fraction: float = THRESHOLD_FRACTION) -> float | None:
+def threshold_return(
+    random_return: float, plain_final: float, plain_spread: float = 0.0, fraction: float = THRESHOLD_FRACTION
+) -> float | None:
     """
     The steps-to-threshold target: ``fraction`` of the way from the random policy's return to the plain
     learner's final return.
 
     :param random_return: Mean return of the uniform-random policy.
     :param plain_final: The plain learner's seed-mean final evaluation return.
+    :param plain_spread: The std over seeds of that final return.
     :param fraction: 0.9 in the report.
-    :return: The target, or ``None`` when the plain learner did not beat random (there is no way to go).
+    :return: The target, or ``None`` when the plain learner did not beat random by more than its seeds' spread
+        (there is no way to go, or it is noise, and any method "reaches" it by chance).
     """
-    if plain_final <= random_return:
+    if plain_final - random_return <= plain_spread:
         return None
     return random_return + fraction * (plain_final - random_return)
 
@@ -374,7 +378,7 @@ class Report:
         curve = self.eval_curve(self.method_runs(task, algo, PROMPT_NONE))
         if curve is None:
             return None
-        return threshold_return(self.random[task]["mean"], float(curve.mean[-1]))
+        return threshold_return(self.random[task]["mean"], float(curve.mean[-1]), float(curve.std[-1]))
 
     def seconds_per_1k(self, runs: Sequence[RunData], cpu: bool = False) -> tuple[float, float] | None:
         """:return: Mean ± std over seeds of wall-clock (or CPU) seconds per 1000 env steps."""
@@ -433,6 +437,7 @@ class Report:
                 target = self.threshold(task, algo)
                 row: dict[str, Any] = {"task": task, "algo": algo, "random": self.random[task]["mean"]}
                 row["plain_final"] = None if plain is None else float(plain.mean[-1])
+                row["plain_final_std"] = None if plain is None else float(plain.std[-1])
                 row["threshold"] = target
                 row["steps"], row["speedup"] = {}, {}
                 for prompt in self.prompts_of(task):
@@ -458,7 +463,7 @@ class Report:
             cells = [row["task"], row["algo"].upper(), f"{row['random']:.2f}"]
             cells.append(NO_VALUE if row["plain_final"] is None else f"{row['plain_final']:.2f}")
             if row["threshold"] is None:
-                why = "no plain runs" if row["plain_final"] is None else "plain did not beat random"
+                why = "no plain runs" if row["plain_final"] is None else "plain not clearly above random"
                 cells.append(f"{NO_VALUE} ({why})")
                 cells += [NO_VALUE] * (len(prompts) + len(prompted))
             else:
@@ -592,7 +597,9 @@ class Report:
                 why = (
                     "there are no plain runs yet"
                     if row["plain_final"] is None
-                    else f"plain {plain_label} ended at {row['plain_final']:.2f}, not above random {row['random']:.2f}"
+                    else f"plain {plain_label} ended at {row['plain_final']:.2f} ± {row['plain_final_std']:.2f}, not "
+                    f"above random ({row['random']:.2f}) by more than its seeds' spread, so reaching 90 % of the way "
+                    "would be chance"
                 )
                 lines.append(f"- **{task}, {plain_label}**: no threshold: {why}.")
                 continue

@@ -26,14 +26,6 @@ ALGOS = [IQL, VDN, QMIX]
 FAST = dict(batch_size=4, buffer_size=50, epsilon_anneal_time=500, target_update_interval=5, hidden_dim=16)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
-
-
 def play_episode(model: MultiAgentAlgorithm, seed: int) -> list[np.ndarray]:
     """Greedy actions of ``model`` over one episode, acting through ``predict`` with a carried state."""
     env = make_task(TASK)

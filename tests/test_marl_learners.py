@@ -17,15 +17,6 @@ from sb3_ctx.prompting.trajectory import Trajectory
 N_AGENTS, OBS_DIM, N_ACTIONS = 2, 3, 3
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    th.manual_seed(0)
-    yield
-    th.set_num_threads(threads)
-
-
 def constant_q_controller(q_per_action: list[float]) -> MultiAgentController:
     """A controller whose every agent has Q(o, a) = q_per_action[a] whatever it observes."""
     controller = MultiAgentController(N_AGENTS, OBS_DIM, N_ACTIONS, hidden_dim=8)

@@ -13,15 +13,6 @@ from sb3_ctx.envs import make_task
 TASK = "spread-3"
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    th.manual_seed(0)
-    yield
-    th.set_num_threads(threads)
-
-
 def make_runner(n_envs: int, prompter=None, greedy_action: int | None = None) -> ParallelRunner:
     envs = [make_task(TASK) for _ in range(n_envs)]
     controller = MultiAgentController(envs[0].n_agents, envs[0].obs_dim, envs[0].n_actions, hidden_dim=16)

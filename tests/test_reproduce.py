@@ -223,6 +223,8 @@ def test_only_selects_runs_by_id():
 def test_threshold_is_ninety_percent_of_the_way_from_random_to_plain():
     assert report.threshold_return(-100.0, -50.0) == pytest.approx(-55.0)  # -100 + 0.9 * 50
     assert report.threshold_return(-79.0, -120.0) is None  # the plain learner is worse than random
+    assert report.threshold_return(0.9, 1.0, plain_spread=0.7) is None  # better than random only by noise
+    assert report.threshold_return(0.9, 2.0, plain_spread=0.7) == pytest.approx(1.89)
 
 
 def test_steps_to_threshold_and_speedup():
