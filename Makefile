@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install demo test test-all lint format bench clean
+.PHONY: install demo test test-all lint format clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
