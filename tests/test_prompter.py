@@ -107,3 +107,15 @@ def test_evaluation_prompter_of_an_untrained_predictor_is_inactive():
     evaluation = prompter.for_evaluation(n_envs=1)
     evaluation.episode_start()
     assert not evaluation.active and not evaluation.in_control().any()
+
+
+def test_a_state_saved_before_a_config_field_existed_still_loads(trained_prompter):
+    prompter, _ = trained_prompter
+    state = prompter.state_dict()
+    del state["config"]["switch_agent_reduction"]  # as saved before the field was added
+    other = ContextualPrompter(prompter.mode, N_AGENTS, OBS_DIM, N_ACTIONS, LENGTH, n_envs=2, config=prompter.config)
+    other.load_state_dict(state)
+    assert other.active
+    state["config"]["sample_width"] = 14
+    with pytest.raises(ValueError, match="another prompt mode or prompt_config"):
+        other.load_state_dict(state)

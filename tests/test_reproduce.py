@@ -42,9 +42,9 @@ def _profile(**changes):
 
 def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
     plan = reproduce.expand(reproduce.load_profile("quick"))
-    # 3 tasks x 2 algos x 3 modes x 3 seeds = 54 main runs; ablations add 5 + 4 + 1 new variants x 2 seeds = 20;
-    # the single-agent comparison DRQN x 3 modes x 3 seeds on spread-1 another 9.
-    assert len(plan.runs) == 54 + 20 + 9
+    # 3 tasks x 2 algos x 3 modes x 3 seeds = 54 main runs; ablations add 5 + 4 + 1 + 1 new variants x 2 seeds
+    # = 22; the single-agent comparison DRQN x 3 modes x 3 seeds on spread-1 another 9.
+    assert len(plan.runs) == 54 + 22 + 9
     assert len(plan.methods) == 18 + 3 and all(len(ids) == 3 for ids in plan.methods.values())
     assert plan.methods["spread-1/drqn/tree"] == [f"drqn_tree/spread-1/seed{seed}" for seed in (0, 1, 2)]
     assert plan.profile.all_tasks == ("spread-3", "tag-3", "reference-5", "spread-1")
@@ -55,6 +55,10 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
     assert default == ["qmix_tree/spread-3/seed0", "qmix_tree/spread-3/seed1"]
     assert dict(plan.ablations["predictor_backbone"])["gru"] == default
     assert dict(plan.ablations["sample_width"])[15] == default
+    assert dict(plan.ablations["switch_reduction"])["max"] == [
+        "qmix_tree/reference-5/seed0",
+        "qmix_tree/reference-5/seed1",
+    ]
     schedule = plan.run(dict(plan.ablations["switch_threshold"])[None][0])
     assert schedule.params == (("prompt_config.switch_threshold", None),) and "null" in schedule.param_items[0]
     transformer = plan.run(dict(plan.ablations["predictor_backbone"])["transformer"][1])
@@ -69,7 +73,7 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
 
 def test_paper_profile_has_five_seeds_and_the_full_budget():
     plan = reproduce.expand(reproduce.load_profile("paper"))
-    assert len(plan.runs) == 3 * 2 * 3 * 5 + (5 + 4 + 1) * 5 + 3 * 5
+    assert len(plan.runs) == 3 * 2 * 3 * 5 + (5 + 4 + 1 + 1) * 5 + 3 * 5
     assert {run.budget for run in plan.runs} == {800_000}
     assert plan.profile.report_steps == (5000, 50_000, 300_000, 700_000, 800_000)
 

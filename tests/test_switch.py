@@ -71,6 +71,19 @@ def test_distance_is_the_largest_over_agents_per_env():
     np.testing.assert_allclose(SwitchFunction.distance(predicted, real), [1.0, 0.04], atol=1e-7)
 
 
+def test_mean_reduction_averages_the_agents_and_keeps_control_through_one_mismatch():
+    predicted = np.array([[[1, 0], [3, 4], [1, 0]]], dtype=np.float32)
+    real = np.array([[[1, 0], [4, 3], [0, 1]]], dtype=np.float32)  # agent distances 0, 0.04, 1
+    np.testing.assert_allclose(SwitchFunction.distance(predicted, real, "mean"), [1.04 / 3], atol=1e-7)
+    for reduction, in_control in (("max", False), ("mean", True)):
+        switch = SwitchFunction(PromptConfig(switch_threshold=0.4, switch_agent_reduction=reduction), n_envs=1)
+        np.testing.assert_array_equal(switch.update(predicted, real), [in_control])
+    with pytest.raises(ValueError, match=r"reduction must be one of \['max', 'mean'\]"):
+        SwitchFunction.distance(predicted, real, "median")
+    with pytest.raises(ValueError, match="switch_agent_reduction"):
+        PromptConfig(switch_agent_reduction="median")
+
+
 def test_distance_rejects_mismatched_shapes():
     with pytest.raises(ValueError, match="same shape"):
         SwitchFunction.distance(np.zeros((1, 2, 3)), np.zeros((1, 3, 3)))

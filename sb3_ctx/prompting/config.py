@@ -11,6 +11,7 @@ PromptMode = Literal["tree", "pool"]
 PROMPT_MODES: tuple[str, ...] = ("tree", "pool")
 PREDICTOR_BACKBONES: tuple[str, ...] = ("gru", "transformer")
 ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
+SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
 
 
 @dataclass
@@ -47,6 +48,9 @@ class PromptConfig:
         ``None`` selects the Eq. 12 schedule from ``switch_d_start`` and ``switch_d_end``.
     :param switch_d_start: ``d_start`` of the Eq. 12 schedule.
     :param switch_d_end: ``d_end`` of the Eq. 12 schedule.
+    :param switch_agent_reduction: How the agents' cosine distances combine into the one the switch judges:
+        ``"max"`` (the largest, the paper's) or ``"mean"`` (ours, an ablation: with many agents one agent's
+        mismatch alone no longer ends the prompt).
     :param gamma: Discount of the tree's values and of the trajectories' returns.
     """
 
@@ -73,6 +77,7 @@ class PromptConfig:
     switch_threshold: float | None = 0.1
     switch_d_start: float = 0.05
     switch_d_end: float = 0.2
+    switch_agent_reduction: str = "max"
     gamma: float = 0.99
 
     def __post_init__(self) -> None:
@@ -110,6 +115,7 @@ class PromptConfig:
             _check_float("switch_threshold", self.switch_threshold, low=0.0, high=2.0)
         _check_choice("route_noise", self.route_noise, ROUTE_NOISES)
         _check_choice("predictor_backbone", self.predictor_backbone, PREDICTOR_BACKBONES)
+        _check_choice("switch_agent_reduction", self.switch_agent_reduction, SWITCH_REDUCTIONS)
 
     @classmethod
     def field_names(cls) -> list[str]:

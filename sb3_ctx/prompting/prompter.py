@@ -229,7 +229,8 @@ class ContextualPrompter:
         :param state: A :meth:`state_dict`.
         :param strict: Refuse a state saved with another prompt mode or ``prompt_config``.
         """
-        if strict and (state["mode"] != self.mode or state["config"] != self.config.to_dict()):
+        # Read through PromptConfig, so a state saved before a field existed compares with its default.
+        if strict and (state["mode"] != self.mode or PromptConfig.from_dict(state["config"]) != self.config):
             raise ValueError("Saved prompter state was made with another prompt mode or prompt_config")
         self.predictor.load_state_dict(state["predictor"])
         self.predictor_trained = bool(state["predictor_trained"])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_ctx.prompting.config import PromptConfig
+from sb3_ctx.prompting.config import SWITCH_REDUCTIONS, PromptConfig
 
 
 class SwitchFunction:
@@ -12,7 +12,8 @@ class SwitchFunction:
     Eq. 12: the predictor keeps control while its predicted next observation matches reality.
 
     After each step of ``n_envs`` episodes played side by side, the cosine distance between predicted
-    and real next observations (largest over agents) is compared with the threshold ``d_{t+1}``; at the
+    and real next observations (largest over agents, or their mean with ``switch_agent_reduction="mean"``)
+    is compared with the threshold ``d_{t+1}``; at the
     first step where it is larger, the utility network takes over until the episode ends.
 
     :param config: Hyperparameters (``switch_threshold``, ``switch_d_start``, ``switch_d_end``); the
@@ -63,7 +64,7 @@ class SwitchFunction:
         return float(out) if out.ndim == 0 else out
 
     @staticmethod
-    def distance(predicted: np.ndarray, real: np.ndarray) -> np.ndarray:
+    def distance(predicted: np.ndarray, real: np.ndarray, reduction: str = "max") -> np.ndarray:
         """
         Cosine distance ``1 - cos`` between predicted and real observations, largest over agents.
 
@@ -71,8 +72,12 @@ class SwitchFunction:
 
         :param predicted: ``[n_envs, n_agents, obs_dim]`` predicted observations.
         :param real: Real observations of the same shape.
+        :param reduction: ``"max"`` (the largest agent distance) or ``"mean"`` over agents.
         :return: ``[n_envs]`` distances in ``[0, 2]``.
         """
+        if reduction not in SWITCH_REDUCTIONS:
+            valid = list(SWITCH_REDUCTIONS)
+            raise ValueError(f"SwitchFunction.distance reduction must be one of {valid}, got {reduction!r}")
         predicted = np.asarray(predicted, dtype=np.float64)
         real = np.asarray(real, dtype=np.float64)
         if predicted.ndim != 3 or predicted.shape != real.shape:
@@ -85,7 +90,7 @@ class SwitchFunction:
         cosine = np.clip(np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0), -1.0, 1.0)
         both_zero = ~predicted.any(axis=-1) & ~real.any(axis=-1)
         per_agent = np.where(both_zero, 0.0, 1.0 - cosine)
-        return per_agent.max(axis=-1)
+        return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
 
     def reset(self, env_mask: np.ndarray | None = None) -> None:
         """
@@ -118,7 +123,7 @@ class SwitchFunction:
                 f"SwitchFunction.update needs observations of shape [n_envs={self.n_envs}, n_agents, obs_dim], "
                 f"got {predicted.shape}"
             )
-        distance = self.distance(predicted, real)
+        distance = self.distance(predicted, real, self.config.switch_agent_reduction)
         self.last_distance = distance
         next_step = self.steps + 1
         failed = self.in_control & (distance > self.threshold(next_step))

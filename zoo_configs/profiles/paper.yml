@@ -45,3 +45,11 @@ ablations:
     seeds: [0, 1, 2, 3, 4]
     param: prompt_config.predictor_backbone
     values: [gru, transformer]
+  switch_reduction:
+    title: Switch over agents, max (paper) vs mean (ours), on reference-5 where max fires after one step
+    algo: qmix
+    prompt: tree
+    task: reference-5
+    seeds: [0, 1, 2, 3, 4]
+    param: prompt_config.switch_agent_reduction
+    values: [max, mean]
