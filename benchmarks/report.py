@@ -27,6 +27,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,7 @@ ALGO_STYLES = ("-", "--", ":", "-.")
 NOT_REACHED = "not reached"
 NO_VALUE = "–"  # noqa: RUF001 (an en dash marks an empty cell)
 TIMES = "×"  # noqa: RUF001
+TITLE_WIDTH = 48  # characters per line of a panel title (a 5-inch panel)
 
 
 # ---- reading runs ------------------------------------------------------------------------------------------
@@ -745,7 +747,7 @@ class Report:
                     label = f"{ablation.param.split('.')[-1]}={format_param_value(value)} ({curve.n_runs})"
                     _band(ax, curve, label, color, "-")
                     drawn = True
-            _finish_axes(ax, ablation.title, "greedy evaluation return")
+            _finish_axes(ax, textwrap.fill(ablation.title, TITLE_WIDTH), "greedy evaluation return")
         figure.suptitle("Ablations: greedy evaluation return")
         if drawn:
             figure.savefig(path, dpi=100)
