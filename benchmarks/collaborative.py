@@ -33,7 +33,16 @@ from marl.run_folder import PROMPT_NONE, model_checkpoints, read_evaluations
 COLLABORATIVE_FILE = "collaborative.json"
 
 
-def evaluate_checkpoint(spec: RunSpec, path: Path, episodes: int) -> dict[str, float]:
+def eval_envs(episodes: int) -> int:
+    """
+    :return: The most envs (at most ``MAX_EVAL_ENVS``) that share ``episodes`` equally: with fixed-length
+        episodes every env then ends its last episode at the same step, so the prompt statistics cover
+        exactly the episodes whose returns are kept.
+    """
+    return max(n for n in range(1, min(episodes, MAX_EVAL_ENVS) + 1) if episodes % n == 0)
+
+
+def evaluate_checkpoint(spec: RunSpec, path: Path, episodes: int) -> dict[str, float] | None:
     """
     Greedy returns of one checkpoint under both controllers, on the run's evaluation seeds.
 
@@ -41,11 +50,14 @@ def evaluate_checkpoint(spec: RunSpec, path: Path, episodes: int) -> dict[str, f
     :param path: A checkpoint model zip.
     :param episodes: Episodes per controller.
     :return: ``utility`` and ``collaborative`` mean returns, and the share of the collaborative episodes'
-        steps that the predictor drove (``prompted_ratio``) with its mean ``relay_step``.
+        steps that the predictor drove (``prompted_ratio``) with its mean ``relay_step``; ``None`` when the
+        checkpoint's predictor has not been trained yet.
     """
     model = ALGOS[spec.algo].load(path)
+    if not model.prompter.active:
+        return None
     seed = spec.seed + EVAL_SEED_OFFSET
-    n_envs = min(episodes, MAX_EVAL_ENVS)
+    n_envs = eval_envs(episodes)
     figures: dict[str, float] = {}
     for controller in ("utility", "collaborative"):
         runner = make_eval_runner(model, n_envs=n_envs, controller=controller)
@@ -63,25 +75,22 @@ def evaluate_run(spec: RunSpec, folder: Path, episodes: int) -> dict[str, Any] |
     :param spec: A prompted run.
     :param folder: Its ``marl`` run folder.
     :param episodes: Episodes per controller and checkpoint.
-    :return: Per checkpoint step, both returns and the logged evaluation at that step; ``None`` without
-        checkpoints whose predictor has been trained.
+    :return: Per checkpoint step with a trained predictor, both returns and the logged evaluation at that
+        step (no steps when there is none).
     """
     logged = read_evaluations(folder)
     logged_at = {} if logged is None else dict(zip(logged.timesteps.tolist(), logged.results.mean(axis=1)))
     rows: dict[str, list[Any]] = {"steps": [], "utility": [], "collaborative": [], "logged_utility": []}
     rows.update(prompted_ratio=[], relay_step=[])
     for steps, path in model_checkpoints(folder):
-        try:
-            figures = evaluate_checkpoint(spec, path, episodes)
-        except ValueError as error:
-            if "has not trained its predictor" in str(error):
-                continue
-            raise
+        figures = evaluate_checkpoint(spec, path, episodes)
+        if figures is None:
+            continue
         rows["steps"].append(steps)
         rows["logged_utility"].append(logged_at.get(steps))
         for key, value in figures.items():
             rows[key].append(value)
-    return rows if rows["steps"] else None
+    return rows
 
 
 def prompted_runs(results: Path, only: Sequence[str]) -> list[tuple[RunSpec, Path]]:
@@ -119,18 +128,22 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--episodes must be >= 1, got {episodes}")
         out = results / COLLABORATIVE_FILE
         data: dict[str, Any] = json.loads(out.read_text()) if out.is_file() else {}
+        written = 0
         for spec, folder in prompted_runs(results, args.only):
             checkpoints = [steps for steps, _ in model_checkpoints(folder)]
-            if data.get(spec.run_id, {}).get("checkpoints") == checkpoints:
+            done = data.get(spec.run_id, {})
+            if done.get("checkpoints") == checkpoints and done.get("episodes") == episodes:
                 continue
             rows = evaluate_run(spec, folder, episodes)
-            if rows is None:
-                print(f"{spec.run_id}: no checkpoint with a trained predictor")
-                continue
+            # Recorded even without a trained checkpoint, so the next invocation does not load them again.
             data[spec.run_id] = {"episodes": episodes, "checkpoints": checkpoints, **rows}
             tmp = out.with_suffix(".json.tmp")
             tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
             tmp.replace(out)
+            written += 1
+            if not rows["steps"]:
+                print(f"{spec.run_id}: no checkpoint with a trained predictor")
+                continue
             print(
                 f"{spec.run_id}: at {rows['steps'][-1]} steps utility {rows['utility'][-1]:.2f}, "
                 f"collaborative {rows['collaborative'][-1]:.2f} (prompted-step ratio {rows['prompted_ratio'][-1]:.2f})"
@@ -138,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as error:
         print(f"collaborative: error: {error}", file=sys.stderr)
         return 2
-    print(f"wrote {out}")
+    print(f"wrote {out} ({written} runs evaluated)" if written else "nothing new to evaluate")
     return 0
 
 

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from collaborative import COLLABORATIVE_FILE
 from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -57,7 +58,6 @@ from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, rea
 from sb3_ctx.envs.demo import random_task_returns
 
 RANDOM_FILE = "random_policy.json"
-COLLABORATIVE_FILE = "collaborative.json"  # written by benchmarks/collaborative.py
 REPORT_FILE = "report.json"
 THRESHOLD_FRACTION = 0.9  # issue 6: 90 % of the way from random to the plain learner's final return
 TRAIN_RETURN = "rollout/ep_rew_mean"
@@ -370,7 +370,7 @@ class Report:
         curves = []
         for run in runs:
             rows = self.collaborative.get(run.spec.run_id)
-            if rows is not None:
+            if rows is not None and rows["steps"]:
                 x, y = np.asarray(rows["steps"], dtype=float), np.asarray(rows[key], dtype=float)
                 curves.append(RunCurve(run.eval_curve.folder, run.eval_curve.config, x, y))
         return seed_curve(curves)
@@ -833,11 +833,12 @@ class Report:
 
     def _collaborative_markdown(self, figures: dict[str, Path], table: str) -> str:
         command = f"python benchmarks/collaborative.py --results {_display(self.results)}"
+        episodes = "/".join(map(str, sorted({rows["episodes"] for rows in self.collaborative.values()})))
         return "\n".join(
             [
                 "## Collaborative controller (a second figure, not the evaluation)\n",
                 f"From `{command}`: every checkpoint of each prompted run, evaluated greedily on the run's own "
-                f"evaluation seeds ({self.profile.eval_episodes} episodes) with the controller that acts in prompted "
+                f"evaluation seeds ({episodes} episodes) with the controller that acts in prompted "
                 "training: the contextual predictor until the switch fires, then the utility network. The tables "
                 "and thresholds above use the utility network alone; this is only what the paper's learning "
                 "curves may have shown. Cells: collaborative (utility alone at the same checkpoint); the last "

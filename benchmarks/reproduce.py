@@ -1,5 +1,6 @@
 """
-Run an experiment grid from a profile: algorithms x prompt modes x tasks x seeds, plus ablation grids.
+Run an experiment grid from a profile: algorithms x prompt modes x tasks x seeds, plus ablation grids and an
+optional single-agent comparison (DRQN vs PromptedDRQN, ``marl train --algo drqn``).
 
 ::
 
@@ -134,6 +135,14 @@ def _positive_int(value: Any, where: str) -> int:
     return value
 
 
+def _params(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ValueError(f"{where} must map --params keys to values, got {value!r}")
+    for item in value.values():
+        format_param_value(item)
+    return dict(value)
+
+
 def _task_list(value: Any, where: str) -> tuple[str, ...]:
     if not isinstance(value, list) or not value or len(set(value)) != len(value):
         raise ValueError(f"{where} must be a non-empty list of distinct task ids, got {value!r}")
@@ -206,31 +215,43 @@ class SingleAgentGrid:
     :param prompts: Prompt modes.
     :param tasks: Single-agent task ids (``spread-1``, ``tag-1``).
     :param seeds: Seeds; the main grid's when the profile gives none.
+    :param params: ``--params`` for its runs; the profile's ``params`` when it gives none (the single-agent
+        learners take other hyperparameters than the multi-agent ones).
     """
 
     algos: tuple[str, ...]
     prompts: tuple[str, ...]
     tasks: tuple[str, ...]
     seeds: tuple[int, ...]
+    params: dict[str, Any]
 
     REQUIRED = ("algos", "prompts", "tasks")
-    OPTIONAL = ("seeds",)
+    OPTIONAL = ("seeds", "params")
 
     @classmethod
-    def from_dict(cls, data: Any, seeds: tuple[int, ...], source: str) -> SingleAgentGrid:
+    def from_dict(
+        cls, data: Any, seeds: tuple[int, ...], params: dict[str, Any], tasks: Sequence[str], source: str
+    ) -> SingleAgentGrid:
         """
         :param data: The profile's ``single_agent`` mapping.
         :param seeds: The main grid's seeds (the default).
+        :param params: The profile's ``params`` (the default).
+        :param tasks: The main grid's tasks, which this grid may not repeat.
         :param source: The profile file, for error messages.
         :return: The validated grid.
         """
         where = f"{source}: single_agent"
         data = _check_keys(data, cls.REQUIRED, cls.OPTIONAL, where)
+        own_tasks = _choice_list(data["tasks"], SINGLE_AGENT_TASKS, f"{where}: tasks")
+        overlap = sorted(set(own_tasks) & set(tasks))
+        if overlap:
+            raise ValueError(f"{where}: tasks {overlap} are also the main grid's tasks; a task belongs to one grid")
         return cls(
             algos=_choice_list(data["algos"], list(SINGLE_AGENT_ALGOS), f"{where}: algos"),
             prompts=_choice_list(data["prompts"], PROMPTS, f"{where}: prompts"),
-            tasks=_choice_list(data["tasks"], SINGLE_AGENT_TASKS, f"{where}: tasks"),
+            tasks=own_tasks,
             seeds=_int_list(data["seeds"], f"{where}: seeds") if "seeds" in data else seeds,
+            params=_params(data["params"], f"{where}: params") if "params" in data else params,
         )
 
 
@@ -292,6 +313,10 @@ class Profile:
             raise KeyError(f"task {task!r} is not in profile {self.name!r}")
         return grid.algos, grid.prompts, grid.seeds
 
+    def params_of(self, task: str) -> dict[str, Any]:
+        """:return: The ``--params`` of the runs on ``task``."""
+        return self.params if task in self.tasks or self.single_agent is None else self.single_agent.params
+
     @classmethod
     def from_dict(cls, data: Any, source: str = "profile") -> Profile:
         """
@@ -301,11 +326,7 @@ class Profile:
         """
         data = _check_keys(data, cls.REQUIRED, cls.OPTIONAL, source)
         budget = _positive_int(data["budget"], f"{source}: budget")
-        params = data.get("params") or {}
-        if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
-            raise ValueError(f"{source}: params must map --params keys to values, got {params!r}")
-        for value in params.values():
-            format_param_value(value)
+        params = _params(data.get("params") or {}, f"{source}: params")
         ablations = data.get("ablations") or {}
         if not isinstance(ablations, dict):
             raise ValueError(f"{source}: ablations must map names to ablation grids, got {ablations!r}")
@@ -316,6 +337,7 @@ class Profile:
         if random_episodes < 100:
             raise ValueError(f"{source}: random_episodes must be >= 100 (a stable 0 % mark), got {random_episodes}")
         seeds = _int_list(data["seeds"], f"{source}: seeds")
+        tasks = _task_list(data["tasks"], f"{source}: tasks")
         single_agent = data.get("single_agent")
         return cls(
             name=str(data["name"]),
@@ -323,7 +345,7 @@ class Profile:
             seeds=seeds,
             algos=_choice_list(data["algos"], list(ALGOS), f"{source}: algos"),
             prompts=_choice_list(data["prompts"], PROMPTS, f"{source}: prompts"),
-            tasks=_task_list(data["tasks"], f"{source}: tasks"),
+            tasks=tasks,
             eval_freq=_positive_int(data["eval_freq"], f"{source}: eval_freq"),
             eval_episodes=_positive_int(data["eval_episodes"], f"{source}: eval_episodes"),
             save_freq=_positive_int(data["save_freq"], f"{source}: save_freq"),
@@ -331,7 +353,9 @@ class Profile:
             random_episodes=random_episodes,
             params=dict(params),
             ablations=tuple(Ablation.from_dict(name, grid) for name, grid in ablations.items()),
-            single_agent=None if single_agent is None else SingleAgentGrid.from_dict(single_agent, seeds, source),
+            single_agent=None
+            if single_agent is None
+            else SingleAgentGrid.from_dict(single_agent, seeds, params, tasks, source),
         )
 
     def with_budget(self, budget: int) -> Profile:
@@ -446,7 +470,8 @@ class Plan:
 
     :param profile: The profile (with any budget override applied).
     :param runs: Every distinct run, main grid first.
-    :param methods: ``"task/algo/prompt"`` to the run ids of its seeds, for the main grid.
+    :param methods: ``"task/algo/prompt"`` to the run ids of its seeds, for the main grid and the single-agent
+        comparison.
     :param ablations: Ablation name to ``[(value, [run ids])]`` in the profile's order.
     """
 
@@ -522,14 +547,13 @@ def expand(profile: Profile) -> Plan:
     :return: The plan.
     """
     runs: dict[str, RunSpec] = {}
-    common = tuple(profile.params.items())
 
     def spec(algo: str, prompt: str, task: str, seed: int, extra: tuple[tuple[str, Any], ...], slug: str) -> RunSpec:
         group = run_group_folder("", algo, prompt).as_posix()
         run_id = "/".join(part for part in (group, task, slug, f"seed{seed}") if part)
         new = RunSpec(
             run_id, algo, prompt, task, seed, profile.budget, profile.eval_freq, profile.eval_episodes,
-            profile.save_freq, common + extra,
+            profile.save_freq, tuple(profile.params_of(task).items()) + extra,
         )  # fmt: skip
         return runs.setdefault(run_id, new)
 
@@ -537,12 +561,19 @@ def expand(profile: Profile) -> Plan:
     for task in profile.all_tasks:
         algos, prompts, seeds = profile.grid_of(task)
         for algo in algos:
-            resolved_hyperparameters(algo, PROMPT_NONE, task, common)  # a bad profile param fails before any run
+            try:  # a bad profile param fails before any run
+                resolved_hyperparameters(algo, PROMPT_NONE, task, tuple(profile.params_of(task).items()))
+            except ValueError as error:
+                grid = "params" if task in profile.tasks else "single_agent params (default: the profile's params)"
+                raise ValueError(
+                    f"profile {profile.name!r}: {grid} do not apply to {algo} on {task}: {error}"
+                ) from error
             for prompt in prompts:
                 ids = [spec(algo, prompt, task, seed, (), "").run_id for seed in seeds]
                 methods[method_key(task, algo, prompt)] = ids
     ablations: dict[str, list[tuple[Any, list[str]]]] = {}
     for ablation in profile.ablations:
+        common = tuple(profile.params_of(ablation.task).items())
         base = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common)
         variants = []
         for value in ablation.values:
@@ -574,15 +605,29 @@ def write_plan(plan: Plan, results: Path) -> None:
         if previous == data:
             return
         planned = {run["run_id"]: run for run in data["runs"]}
-        if not all(planned.get(run["run_id"]) == run for run in previous["runs"]):
+        missing = [run["run_id"] for run in previous["runs"] if run["run_id"] not in planned]
+        changed = [run["run_id"] for run in previous["runs"] if planned.get(run["run_id"], run) != run]
+        if missing or changed:
             raise ValueError(
                 f"{path} holds another plan (profile {previous['profile']['name']!r}, budget "
-                f"{previous['profile']['budget']}); use another --results folder for profile {plan.profile.name!r} "
-                f"with budget {plan.profile.budget}, or delete {path}"
+                f"{previous['profile']['budget']}): this one "
+                f"{' and '.join(filter(None, (_some('drops', missing), _some('changes', changed))))}; use another "
+                f"--results folder for profile {plan.profile.name!r}, or delete {path}"
             )
-        print(f"{path}: the profile grew by {len(planned) - len(previous['runs'])} runs; plan updated")
+        added = len(planned) - len(previous["runs"])
+        print(
+            f"{path.name}: {f'{added} new runs' if added else 'profile settings changed, runs unchanged'}; plan updated"
+        )
     results.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
+
+
+def _some(verb: str, run_ids: Sequence[str], shown: int = 3) -> str:
+    """:return: e.g. ``"changes 5 runs (qmix/spread-3/seed0, ...)"``, or ``""`` for none."""
+    if not run_ids:
+        return ""
+    more = ", ..." if len(run_ids) > shown else ""
+    return f"{verb} {len(run_ids)} of its runs ({', '.join(run_ids[:shown])}{more})"
 
 
 def load_plan(results: str | os.PathLike[str]) -> Plan:
@@ -982,6 +1027,8 @@ def main(argv: list[str] | None = None) -> int:
         if not selected:
             raise ValueError(f"--only {' '.join(args.only)} matches no run of profile {profile.name!r}")
         states = inspect_runs(selected, results)
+        if not args.dry_run:
+            write_plan(plan, results)
     except (ValueError, TypeError, OSError) as error:
         print(f"reproduce: error: {error}", file=sys.stderr)
         return 2
@@ -999,7 +1046,6 @@ def main(argv: list[str] | None = None) -> int:
             if state.action == NEW:
                 print(f"           python -m marl {' '.join(spec.train_args(results))} --num-threads 1")
         return 0
-    write_plan(plan, results)
     summary = GridSummary.load(results, plan)
     invocation = {"started_at": _now(), "jobs": args.jobs, "wall_s": 0.0, "launched": len(todo), "failed": 0}
     invocation |= {"only": list(args.only), "cpus": os.cpu_count(), "load_at_start": round(os.getloadavg()[0], 2)}

@@ -122,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     """:return: The parser of ``marl train | eval | plot``."""
     parser = _Parser(
         prog="marl",
-        description="Train, evaluate and plot IQL, VDN and QMIX with contextual prompting.",
+        description="Train, evaluate and plot IQL, VDN, QMIX and DRQN with contextual prompting.",
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

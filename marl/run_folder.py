@@ -46,8 +46,8 @@ class RunConfig:
     """
     Everything that defines a run: what ``config.yml`` holds, enough to resume or re-run it.
 
-    :param algo: ``"qmix"``, ``"iql"`` or ``"vdn"``.
-    :param env: Task id, e.g. ``"spread-3"``.
+    :param algo: ``"qmix"``, ``"iql"``, ``"vdn"`` or ``"drqn"``.
+    :param env: Task id, e.g. ``"spread-3"`` (for ``drqn`` a gymnasium id, e.g. ``"spread-1"``).
     :param prompt: ``"none"``, ``"tree"`` or ``"pool"``.
     :param seed: Seed of the model (and, offset, of its evaluation envs).
     :param n_timesteps: Env steps of the whole run.

@@ -44,7 +44,9 @@ def single_agent_class(algo: str, prompt: str) -> type[DRQN]:
 def check_single_agent_env(algo: str, env_id: str) -> None:
     """Refuse an env id the single-agent learners are not trained on, naming the valid ones."""
     if env_id not in SINGLE_AGENT_ENVS:
-        raise ValueError(f"--algo {algo} trains on a single-agent env; valid: {', '.join(SINGLE_AGENT_ENVS)}")
+        raise ValueError(
+            f"--algo {algo} trains on a single-agent env, got {env_id!r}; valid: {', '.join(SINGLE_AGENT_ENVS)}"
+        )
 
 
 def make_single_agent_model(config: RunConfig) -> DRQN:
@@ -98,7 +100,7 @@ def single_agent_eval_callback(config: RunConfig, folder: Path, verbose: int) ->
         config.env,
         seed=config.seed + EVAL_SEED_OFFSET,
         n_eval_episodes=config.eval_episodes,
-        eval_freq=max(config.eval_freq, 1),
+        eval_freq=config.eval_freq,
         log_path=str(folder),
         best_model_save_path=str(folder),
         deterministic=True,

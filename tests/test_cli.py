@@ -142,9 +142,12 @@ def test_train_and_eval_drqn_into_the_same_run_folders(tmp_path, capsys, prompt)
     assert type(model_class.load(folder / "model.zip")) is model_class
     # The last evaluation and `marl eval` of the final model replay the same seeds greedily.
     capsys.readouterr()
-    assert run(["eval", str(folder), "--episodes", "3"]) == 0
-    printed = float(capsys.readouterr().out.split("return ")[1].split(" ±")[0])
+    gif = tmp_path / "episode.gif"
+    assert run(["eval", str(folder), "--episodes", "3", "--render", str(gif)]) == 0
+    out = capsys.readouterr().out
+    printed = float(out.split("return ")[1].split(" ±")[0])
     assert printed == pytest.approx(evaluations.results[-1].mean(), abs=0.005)
+    assert "(26 frames)" in out and gif.read_bytes()[:6] == b"GIF89a"  # the reset frame and one per step
 
 
 def test_resume_a_drqn_run(tmp_path, capsys, monkeypatch):

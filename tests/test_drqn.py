@@ -409,7 +409,7 @@ def test_spread_1():
     assert time.perf_counter() - started < 30
 
 
-@pytest.mark.parametrize("env_id", [ENV_ID, "spread-1"])
+@pytest.mark.parametrize("env_id", [ENV_ID, "spread-1", "tag-1"])
 def test_zoo_config_entries_build_models(env_id):
     import sb3_ctx.envs  # noqa: F401  (registers spread-1)
 
@@ -458,15 +458,19 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
     before = (tmp_path / "drqn.zip").read_bytes()
 
-    def crash(path, **kwargs):
+    def crash(path, *args, **kwargs):
         Path(path).write_bytes(b"half a zip")
         raise OSError("disk full")
 
     monkeypatch.setattr("stable_baselines3.common.base_class.save_to_zip_file", crash)
+    monkeypatch.setattr("stable_baselines3.common.off_policy_algorithm.save_to_pkl", crash)
+    buffer_before = (tmp_path / "buffer.pkl").read_bytes()
     with pytest.raises(OSError, match="disk full"):
         model.save(tmp_path / "drqn.zip")
-    # The old file is intact and no temporary file is left behind.
-    assert (tmp_path / "drqn.zip").read_bytes() == before
+    with pytest.raises(OSError, match="disk full"):
+        model.save_replay_buffer(tmp_path / "buffer.pkl")
+    # The old files are intact and no temporary file is left behind.
+    assert (tmp_path / "drqn.zip").read_bytes() == before and (tmp_path / "buffer.pkl").read_bytes() == buffer_before
     assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
 
 

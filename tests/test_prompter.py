@@ -77,7 +77,11 @@ def test_state_dict_restores_the_predictor(trained_prompter):
         prompter.predictor.act(obs, prompter.predictor.initial_hidden(2))[0],
     )
     other = ContextualPrompter(prompter.mode, N_AGENTS, OBS_DIM, N_ACTIONS, LENGTH, config=PromptConfig(n_routes=2))
-    with pytest.raises(ValueError, match="another prompt mode or prompt_config"):
+    with pytest.raises(ValueError, match=r"another prompt_config \(saved, current\): \{.*'n_routes': \(4, 2\)"):
+        other.load_state_dict(prompter.state_dict())
+    pool_or_tree = "pool" if prompter.mode == "tree" else "tree"
+    other = ContextualPrompter(pool_or_tree, N_AGENTS, OBS_DIM, N_ACTIONS, LENGTH, config=prompter.config)
+    with pytest.raises(ValueError, match=f"prompt mode {prompter.mode!r}, not {pool_or_tree!r}"):
         other.load_state_dict(prompter.state_dict())
 
 
@@ -117,5 +121,5 @@ def test_a_state_saved_before_a_config_field_existed_still_loads(trained_prompte
     other.load_state_dict(state)
     assert other.active
     state["config"]["sample_width"] = 14
-    with pytest.raises(ValueError, match="another prompt mode or prompt_config"):
+    with pytest.raises(ValueError, match="'sample_width': \\(14, 15\\)"):
         other.load_state_dict(state)

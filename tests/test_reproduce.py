@@ -83,11 +83,24 @@ def test_a_grown_profile_keeps_the_results_of_the_old_one(tmp_path, capsys):
     reproduce.write_plan(smaller, tmp_path)
     grown = reproduce.expand(_profile(single_agent={"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-1"]}))
     reproduce.write_plan(grown, tmp_path)
-    assert "grew by 2 runs" in capsys.readouterr().out
+    assert "2 new runs; plan updated" in capsys.readouterr().out
     assert reproduce.load_plan(tmp_path).methods["spread-1/drqn/none"] == ["drqn/spread-1/seed0", "drqn/spread-1/seed1"]
-    # A plan that changes a run of the folder's plan is refused.
-    with pytest.raises(ValueError, match="holds another plan"):
+    # A plan that changes or drops runs of the folder's plan is refused, naming them.
+    with pytest.raises(ValueError, match=r"changes 4 of its runs \(qmix/spread-3/seed0, "):
         reproduce.write_plan(reproduce.expand(_profile(eval_freq=250)), tmp_path)
+    with pytest.raises(ValueError, match=r"drops 4 of its runs \(qmix/spread-3/seed1, qmix_tree/spread-3/seed1, "):
+        reproduce.write_plan(reproduce.expand(_profile(seeds=[0])), tmp_path)
+
+
+def test_single_agent_params_default_to_the_profile_and_bad_ones_name_the_grid():
+    grid = {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-1"]}
+    plan = reproduce.expand(_profile(params={"batch_size": 8}, single_agent=grid))
+    assert plan.run("drqn/spread-1/seed0").params == (("batch_size", 8),)
+    own = reproduce.expand(_profile(params={"hidden_dim": 8}, single_agent={**grid, "params": {"batch_size": 4}}))
+    assert own.run("drqn/spread-1/seed0").params == (("batch_size", 4),)
+    assert own.run("qmix/spread-3/seed0").params == (("hidden_dim", 8),)
+    with pytest.raises(ValueError, match=r"single_agent params \(default: the profile's params\) do not apply to drqn"):
+        reproduce.expand(_profile(params={"hidden_dim": 8}, single_agent=grid))
 
 
 def test_budget_override_keeps_report_steps_below_it():
@@ -108,6 +121,10 @@ def test_budget_override_keeps_report_steps_below_it():
         ({"single_agent": {"algos": ["qmix"], "prompts": ["none"], "tasks": ["spread-1"]}}, "valid ones are ['drqn']"),
         ({"single_agent": {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-3"]}}, "'spread-1', 'tag-1'"),
         ({"single_agent": {"algos": ["drqn"], "tasks": ["spread-1"]}}, "missing keys ['prompts']"),
+        (
+            {"tasks": ["spread-1"], "single_agent": {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-1"]}},
+            "tasks ['spread-1'] are also the main grid's tasks",
+        ),
     ],
 )
 def test_bad_profiles_name_what_is_wrong(changes, message):
@@ -345,6 +362,7 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     assert row["task"] == "spread-1" and set(row["steps"]) == {"none", "tree"}
     # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
     assert collaborative.main(["--results", str(results)]) == 0
+    assert not (results / collaborative.COLLABORATIVE_FILE).exists()
 
 
 # ---- agent scaling ---------------------------------------------------------------------------------------

@@ -57,3 +57,36 @@ spread-1:
     predictor_train_interval: 400 # Table 3: sample interval
     warmup_episodes: 40           # ours: 1000 steps of the plain learner before the first tree
     n_routes: 32                  # ours (the paper's K is not given)
+
+# One learning predator against the heuristic prey (SPEC "Tasks"); the value learner as for spread-1.
+tag-1:
+  n_timesteps: 100000             # ours: as spread-1
+  policy: MlpGruPolicy
+  policy_kwargs:
+    hidden_dim: 64                # pymarl/epymarl GRU width (SPEC "Defaults")
+  learning_rate: 5.0e-4           # epymarl Adam (SPEC "Defaults")
+  buffer_size: 125000             # 5000 episodes of 25 steps (SPEC "Defaults")
+  replay_buffer_kwargs:
+    max_episode_length: 25        # the MPE episode limit (SPEC "Tasks"); tag-1 has no TimeLimit in its spec
+  learning_starts: 800            # pymarl: learning starts once the buffer holds a batch of 32 episodes
+  batch_size: 32                  # 32 episodes (SPEC "Defaults")
+  sequence_length: 25             # whole episodes, as pymarl's episode buffer
+  train_freq: [1, episode]        # pymarl: one update after each episode
+  gradient_steps: 1               # pymarl
+  target_update_interval: 5000    # 200 episodes of 25 steps (SPEC "Defaults")
+  exploration_initial_eps: 1.0    # SPEC "Defaults"
+  exploration_final_eps: 0.05     # SPEC "Defaults"
+  exploration_fraction: 0.5       # 50k of the 100k steps (SPEC "Defaults": 1.0 -> 0.05 over 50k steps)
+  gamma: 0.99                     # SPEC "Defaults"
+  max_grad_norm: 10               # SPEC "Defaults"
+  double_q: true                  # SPEC "Defaults"
+  loss: mse                       # pymarl's squared TD error
+  prompt_config:
+    switch_threshold: 0.1         # Table 3: minimum observation similarity
+    sample_width: 15              # Table 3
+    prune_width: 7                # Table 3
+    max_depth: 20                 # Table 3 (Tag)
+    prune_depth: 10               # Table 3 (Tag)
+    predictor_train_interval: 400 # Table 3: sample interval
+    warmup_episodes: 40           # ours: 1000 steps of the plain learner before the first tree
+    n_routes: 32                  # ours (the paper's K is not given)

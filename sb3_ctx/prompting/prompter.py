@@ -58,6 +58,7 @@ class ContextualPrompter:
     :param config: Hyperparameters; the paper's defaults when omitted.
     :param device: Torch device of the predictor.
     :param seed: Seed of the route source and the predictor.
+    :param predictor: An existing predictor to act with (shared, not copied) instead of a new one.
     """
 
     def __init__(
@@ -71,6 +72,7 @@ class ContextualPrompter:
         config: PromptConfig | None = None,
         device: th.device | str = "cpu",
         seed: int | None = None,
+        predictor: ContextualPredictor | None = None,
     ) -> None:
         if mode not in PROMPT_MODES:
             raise ValueError(f"Unknown prompt mode {mode!r}; valid modes are {list(PROMPT_MODES)}")
@@ -85,7 +87,11 @@ class ContextualPrompter:
         self.routes: TrajectoryTree | TrajectoryPool = (
             TrajectoryTree(self.config, seed=seed) if mode == "tree" else TrajectoryPool(self.config, seed=seed)
         )
-        self.predictor = ContextualPredictor(n_agents, obs_dim, n_actions, self.config, device=device, seed=seed)
+        self.predictor = (
+            predictor
+            if predictor is not None
+            else ContextualPredictor(n_agents, obs_dim, n_actions, self.config, device=device, seed=seed)
+        )
         self.switch = SwitchFunction(self.config, episode_limit=episode_limit, n_envs=n_envs)
         self._rng = np.random.default_rng(seed)
         self._hidden = self.predictor.initial_hidden(n_envs)
@@ -119,12 +125,10 @@ class ContextualPrompter:
             self.episode_limit,
             n_envs,
             self.config,
-            device=self.predictor.device,
             seed=self.seed,
+            predictor=self.predictor,
         )
-        prompter.predictor = self.predictor
         prompter.predictor_trained = self.predictor_trained
-        prompter._hidden = self.predictor.initial_hidden(n_envs)
         return prompter
 
     # ---- acting -------------------------------------------------------------------------------------
@@ -229,8 +233,12 @@ class ContextualPrompter:
         :param state: A :meth:`state_dict`.
         :param strict: Refuse a state saved with another prompt mode or ``prompt_config``.
         """
+        if strict and state["mode"] != self.mode:
+            raise ValueError(f"Saved prompter state was made with prompt mode {state['mode']!r}, not {self.mode!r}")
         # Read through PromptConfig, so a state saved before a field existed compares with its default.
-        if strict and (state["mode"] != self.mode or PromptConfig.from_dict(state["config"]) != self.config):
-            raise ValueError("Saved prompter state was made with another prompt mode or prompt_config")
+        saved, mine = PromptConfig.from_dict(state["config"]).to_dict(), self.config.to_dict()
+        differing = {name: (saved[name], mine[name]) for name in mine if saved[name] != mine[name]}
+        if strict and differing:
+            raise ValueError(f"Saved prompter state was made with another prompt_config (saved, current): {differing}")
         self.predictor.load_state_dict(state["predictor"])
         self.predictor_trained = bool(state["predictor_trained"])

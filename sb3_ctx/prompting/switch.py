@@ -16,8 +16,8 @@ class SwitchFunction:
     is compared with the threshold ``d_{t+1}``; at the
     first step where it is larger, the utility network takes over until the episode ends.
 
-    :param config: Hyperparameters (``switch_threshold``, ``switch_d_start``, ``switch_d_end``); the
-        paper's defaults when omitted.
+    :param config: Hyperparameters (``switch_threshold``, ``switch_d_start``, ``switch_d_end``,
+        ``switch_agent_reduction``); the paper's defaults when omitted.
     :param episode_limit: Longest episode ``T`` in steps, the horizon of the Eq. 12 schedule.
     :param n_envs: Episodes played side by side.
     """
@@ -66,7 +66,7 @@ class SwitchFunction:
     @staticmethod
     def distance(predicted: np.ndarray, real: np.ndarray, reduction: str = "max") -> np.ndarray:
         """
-        Cosine distance ``1 - cos`` between predicted and real observations, largest over agents.
+        Cosine distance ``1 - cos`` between predicted and real observations, per env over its agents.
 
         A pair of zero vectors is at distance 0; a zero vector against a non-zero one at distance 1.
 
