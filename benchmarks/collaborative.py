@@ -29,6 +29,7 @@ from reproduce import RunSpec, find_run_folder, load_plan
 from marl.callbacks import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, make_eval_runner, run_evaluation
 from marl.cli import ALGOS
 from marl.run_folder import PROMPT_NONE, model_checkpoints, read_evaluations
+from sb3_ctx.common.files import write_atomically
 
 COLLABORATIVE_FILE = "collaborative.json"
 
@@ -137,9 +138,8 @@ def main(argv: list[str] | None = None) -> int:
             rows = evaluate_run(spec, folder, episodes)
             # Recorded even without a trained checkpoint, so the next invocation does not load them again.
             data[spec.run_id] = {"episodes": episodes, "checkpoints": checkpoints, **rows}
-            tmp = out.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-            tmp.replace(out)
+            text = json.dumps(data, indent=1, sort_keys=True) + "\n"
+            write_atomically(out, lambda handle, text=text: handle.write(text.encode()))
             written += 1
             if not rows["steps"]:
                 print(f"{spec.run_id}: no checkpoint with a trained predictor")

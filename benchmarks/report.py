@@ -707,9 +707,7 @@ class Report:
         :return: Whether a figure was written.
         """
         algos, tasks = self.profile.algos, self.profile.tasks
-        figure = Figure(figsize=(5.0 * len(tasks), 4.2 * len(algos)), layout="constrained")
-        FigureCanvasAgg(figure)
-        grid = figure.subplots(len(algos), len(tasks), squeeze=False)
+        figure, grid = _figure_grid(len(algos), len(tasks))
         drawn = False
         for algo, row in zip(algos, grid):
             for task, ax in zip(tasks, row):
@@ -1007,10 +1005,15 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {value!r}")
 
 
-def _figure(panels: int) -> tuple[Figure, list[Axes]]:
-    figure = Figure(figsize=(5.0 * panels, 4.2), layout="constrained")
+def _figure_grid(rows: int, columns: int) -> tuple[Figure, list[list[Axes]]]:
+    figure = Figure(figsize=(5.0 * columns, 4.2 * rows), layout="constrained")
     FigureCanvasAgg(figure)  # headless, whatever backend is configured
-    return figure, list(figure.subplots(1, panels, squeeze=False)[0])
+    return figure, [list(row) for row in figure.subplots(rows, columns, squeeze=False)]
+
+
+def _figure(panels: int) -> tuple[Figure, list[Axes]]:
+    figure, grid = _figure_grid(1, panels)
+    return figure, grid[0]
 
 
 def _band(ax: Axes, curve: SeedCurve, label: str, color: Any, style: str) -> None:

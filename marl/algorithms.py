@@ -12,7 +12,6 @@ import json
 import math
 import os
 import pickle
-import tempfile
 import time
 import zipfile
 from abc import ABC, abstractmethod
@@ -35,6 +34,7 @@ from marl.modules import QMixer, VDNMixer
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.envs import make_task
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
@@ -490,7 +490,7 @@ class MultiAgentAlgorithm(ABC):
 
         :param path: Target file; ``.zip`` is appended when it has no suffix (as SB3 does).
         """
-        path = _with_suffix(path, ".zip")
+        path = with_default_suffix(path, ".zip")
         data = {
             "algorithm": type(self).__name__,
             "format_version": SAVE_FORMAT_VERSION,
@@ -511,7 +511,7 @@ class MultiAgentAlgorithm(ABC):
                 archive.writestr("data.json", json.dumps(data, indent=2))
                 archive.writestr("state.pt", weights.getvalue())
 
-        _write_atomically(path, write)
+        write_atomically(path, write)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], device: th.device | str = "cpu") -> Self:
@@ -558,7 +558,7 @@ class MultiAgentAlgorithm(ABC):
         arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
         arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
         arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
-        _write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))
+        write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))
 
     def load_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """
@@ -652,28 +652,10 @@ def _check_float(name: str, value: Any, low: float, high: float, low_open: bool 
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
 
 
-def _with_suffix(path: str | os.PathLike[str], suffix: str) -> Path:
-    path = Path(path)
-    return path.with_suffix(suffix) if path.suffix == "" else path
-
-
 def _existing(path: str | os.PathLike[str], suffix: str) -> Path:
     """The file at ``path`` (or ``path`` + ``suffix``); an error naming the path when there is none."""
-    candidates = [Path(path)] + ([_with_suffix(path, suffix)] if suffix else [])
+    candidates = [Path(path)] + ([with_default_suffix(path, suffix)] if suffix else [])
     for candidate in candidates:
         if candidate.is_file():
             return candidate
     raise FileNotFoundError(f"No such file: {Path(path)}")
-
-
-def _write_atomically(path: Path, write: Any) -> None:
-    """Write through ``write(file_handle)`` into a temporary file next to ``path``, then rename it over."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            write(file)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise

@@ -64,13 +64,14 @@ def load_single_agent_model(path: Path, config: RunConfig, device: str, train: b
     :param train: Attach a training env (seeded as the run was), to continue learning.
     :return: The loaded model.
     """
-    env = _training_env(config) if train else None
+    env = seeded_env(config.env, config.seed) if train else None
     return single_agent_class(config.algo, config.prompt).load(path, env=env, device=device)
 
 
-def _training_env(config: RunConfig) -> DummyVecEnv:
-    env = DummyVecEnv([lambda: Monitor(gym.make(config.env))])
-    env.seed(config.seed)
+def seeded_env(env_id: str, seed: int) -> DummyVecEnv:
+    """:return: One monitored ``env_id`` in SB3's vectorised wrapper, whose next reset starts from ``seed``."""
+    env = DummyVecEnv([lambda: Monitor(gym.make(env_id))])
+    env.seed(seed)
     return env
 
 
@@ -85,7 +86,7 @@ class SeededEvalCallback(EvalCallback):
     """
 
     def __init__(self, env_id: str, seed: int, **kwargs: Any) -> None:
-        super().__init__(DummyVecEnv([lambda: Monitor(gym.make(env_id))]), **kwargs)
+        super().__init__(seeded_env(env_id, seed), **kwargs)
         self.seed = seed
 
     def _on_step(self) -> bool:
@@ -112,8 +113,7 @@ def evaluate_single_agent(model: BaseAlgorithm, env_id: str, n_episodes: int, se
     """
     :return: Returns and lengths of ``n_episodes`` greedy episodes (SB3's ``evaluate_policy``) from ``seed``.
     """
-    env = DummyVecEnv([lambda: Monitor(gym.make(env_id))])
-    env.seed(seed)
+    env = seeded_env(env_id, seed)
     returns, lengths = evaluate_policy(model, env, n_eval_episodes=n_episodes, return_episode_rewards=True)
     return np.asarray(returns, dtype=np.float64), np.asarray(lengths, dtype=np.int64)
 

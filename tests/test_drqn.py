@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 import os
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -458,8 +457,8 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
     before = (tmp_path / "drqn.zip").read_bytes()
 
-    def crash(path, *args, **kwargs):
-        Path(path).write_bytes(b"half a zip")
+    def crash(handle, *args, **kwargs):
+        handle.write(b"half a zip")
         raise OSError("disk full")
 
     monkeypatch.setattr("stable_baselines3.common.base_class.save_to_zip_file", crash)

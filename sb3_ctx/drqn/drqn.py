@@ -22,6 +22,7 @@ from stable_baselines3.common.utils import LinearSchedule, polyak_update
 from torch.nn import functional as F
 
 from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.networks import RecurrentQNetwork
 from sb3_ctx.drqn.buffers import EpisodeSequenceBuffer
 from sb3_ctx.drqn.policies import GruQPolicy, check_drqn_spaces
@@ -395,7 +396,7 @@ class DRQN(OffPolicyAlgorithm):
         :param exclude: Attributes not to save, on top of the defaults.
         :param include: Attributes to save that would be excluded.
         """
-        _write_atomically(path, "zip", lambda target: super(DRQN, self).save(target, exclude, include))
+        _save_atomically(path, ".zip", lambda handle: super(DRQN, self).save(handle, exclude, include))
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """
@@ -403,7 +404,7 @@ class DRQN(OffPolicyAlgorithm):
 
         :param path: The pickle file (``.pkl`` is appended when it has no suffix) or an open file.
         """
-        _write_atomically(path, "pkl", super().save_replay_buffer)
+        _save_atomically(path, ".pkl", super().save_replay_buffer)
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """
@@ -461,20 +462,12 @@ class DRQN(OffPolicyAlgorithm):
         return ["policy", "policy.optimizer"], []
 
 
-def _write_atomically(path: str | pathlib.Path | io.BufferedIOBase, suffix: str, write: Any) -> None:
-    """Call ``write`` on a temporary file next to ``path`` (SB3's default ``suffix`` added), then rename it."""
-    if not isinstance(path, (str, os.PathLike)):
-        write(path)
-        return
-    target = pathlib.Path(path)
-    if target.suffix == "":
-        target = target.with_name(f"{target.name}.{suffix}")
-    temporary = target.with_name(f"{target.name}.tmp")
-    try:
-        write(temporary)
-        os.replace(temporary, target)
-    finally:
-        temporary.unlink(missing_ok=True)
+def _save_atomically(path: str | pathlib.Path | io.BufferedIOBase, suffix: str, save: Any) -> None:
+    """Run one of SB3's savers on ``path`` (SB3's default ``suffix`` added) atomically, or on an open file as is."""
+    if isinstance(path, (str, os.PathLike)):
+        write_atomically(with_default_suffix(path, suffix), save)
+    else:
+        save(path)
 
 
 def _check_hyperparameters(**values: Any) -> None:
