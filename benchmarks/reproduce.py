@@ -52,11 +52,11 @@ from marl.run_folder import (
     run_group_folder,
 )
 from marl.single_agent import SINGLE_AGENT_ALGOS
-from sb3_ctx.common.zoo_config import load_yaml_file
+from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, load_yaml_file
 from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PROFILE_DIR = Path("zoo_configs") / "profiles"
+PROFILE_DIR = ZOO_CONFIG_DIR / "profiles"
 PLAN_FILE = "plan.json"
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.json"
@@ -384,10 +384,12 @@ def profile_path(name_or_path: str) -> Path:
         if not path.is_file():
             raise FileNotFoundError(f"no profile file at {path}")
         return path
-    path = REPO_ROOT / PROFILE_DIR / f"{name_or_path}.yml"
+    path = PROFILE_DIR / f"{name_or_path}.yml"
     if not path.is_file():
-        known = sorted(p.stem for p in (REPO_ROOT / PROFILE_DIR).glob("*.yml"))
-        raise ValueError(f"unknown profile {name_or_path!r}; profiles in {PROFILE_DIR}: {known}, or give a .yml path")
+        known = sorted(p.stem for p in PROFILE_DIR.glob("*.yml"))
+        raise ValueError(
+            f"unknown profile {name_or_path!r}; profiles in zoo_configs/profiles: {known}, or give a .yml path"
+        )
     return path
 
 

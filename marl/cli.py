@@ -9,8 +9,8 @@ The ``marl`` command line, after rl-baselines3-zoo: ``marl train``, ``marl eval`
     marl eval logs/qmix_tree/spread-3_1 --episodes 100 --render episode.gif
     marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png
 
-Hyperparameters come from ``zoo_configs/<algo>.yml``, looked up next to the ``marl`` package (a clone or
-an editable install), then in ``./zoo_configs``; ``--conf`` names another file. Bad input ends the command
+Hyperparameters come from ``zoo_configs/<algo>.yml``, shipped with the package (``sb3_ctx/zoo_configs``);
+``--conf`` names another file. Bad input ends the command
 with a non-zero exit status and one line ``marl: error: ...`` on stderr (2 for usage errors, 1 otherwise).
 """
 
@@ -35,7 +35,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from marl.algorithms import IQL, QMIX, VDN, MultiAgentAlgorithm
 from marl.callbacks import CONTROLLERS, EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
-from marl.plotting import X_AXES, group_curves, load_run_curve, plot_learning_curves
+from marl.plotting import X_AXES, GroupCurve, group_curves, load_run_curve, plot_learning_curves
 from marl.run_folder import (
     BEST_MODEL_FILE,
     CONFIG_FILE,
@@ -64,7 +64,7 @@ from marl.single_agent import (
     record_single_agent_episode,
     single_agent_eval_callback,
 )
-from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
 from sb3_ctx.envs import make_task, parse_task_id
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 
@@ -116,6 +116,13 @@ def _int_at_least(minimum: int) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def _group_by_keys(text: str) -> tuple[str, ...]:
+    keys = tuple(key.strip() for key in text.split(",") if key.strip())
+    if not keys:
+        raise argparse.ArgumentTypeError(f"must name keys such as algo,prompt, got {text!r}")
+    return keys
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,6 +204,14 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("-o", "--output", default="curves.png", help="image file (default: curves.png)")
     plot.add_argument("--title", help="figure title")
     plot.add_argument("--x", choices=X_AXES, default="timesteps", help="x axis (default: timesteps)")
+    plot.add_argument(
+        "--group-by",
+        type=_group_by_keys,
+        metavar="KEYS",
+        help="average the runs that share these comma-separated keys (algo, prompt, task, hyperparameter names; "
+        "the task always, one panel each) and list what else differs, e.g. algo,prompt "
+        "(default: algo, prompt, task and every hyperparameter but the seed)",
+    )
     return parser
 
 
@@ -222,17 +237,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def default_conf_path(algo: str) -> Path:
     """
-    The zoo config of an algorithm: ``zoo_configs/<algo>.yml`` next to the package, else in the current folder.
+    The zoo config of an algorithm: ``zoo_configs/<algo>.yml`` as shipped with the package.
 
     :param algo: Algorithm name.
     :return: The file.
     """
-    candidates = [Path(__file__).resolve().parent.parent / "zoo_configs" / f"{algo}.yml"]
-    candidates.append(Path("zoo_configs") / f"{algo}.yml")
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"no zoo config for {algo}: looked for {' and '.join(map(str, candidates))}; pass --conf")
+    path = ZOO_CONFIG_DIR / f"{algo}.yml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no zoo config for {algo}: looked for {path}; pass --conf")
+    return path
 
 
 def parse_param_value(text: str) -> Any:
@@ -658,18 +671,45 @@ def expand_run_paths(paths: list[str]) -> list[Path]:
 
 def plot_command(args: argparse.Namespace) -> int:
     """
-    ``marl plot``: learning curves of run folders grouped by (algorithm, prompt, task).
+    ``marl plot``: learning curves of run folders, grouped as :func:`marl.plotting.group_runs` says (by
+    algorithm, prompt mode, task and every hyperparameter but the seed, or by ``--group-by``), with what differs
+    within a group and which runs were cut to the steps all runs of their group have.
 
     :param args: The parsed ``marl plot`` arguments.
     :return: The exit status.
     """
     curves = [load_run_curve(folder, args.x) for folder in expand_run_paths(args.paths)]
-    groups = group_curves(curves)
+    groups = group_curves(curves, args.group_by)
     plot_learning_curves(groups, args.output, title=args.title, x_axis=args.x)
     for group in groups:
         print(
             f"{group.label} on {group.env}: {group.n_runs} run(s), {group.mean[-1]:.2f} ± {group.std[-1]:.2f} "
             f"at {group.x[-1]:.0f} {args.x}"
         )
+        for line in group.notes(args.x):
+            print(f"  {line}")
+    if args.group_by is None:
+        for note in split_notes(groups):
+            print(note)
     print(f"wrote {args.output}")
     return 0
+
+
+def split_notes(groups: list[GroupCurve]) -> list[str]:
+    """
+    :param groups: From :func:`marl.plotting.group_curves` (default grouping).
+    :return: One line per algorithm and prompt mode drawn as several curves, naming what their runs differ in.
+    """
+    split: dict[tuple[str, str, str], list[GroupCurve]] = {}
+    for group in groups:
+        split.setdefault((group.env, group.algo, group.prompt), []).append(group)
+    notes = []
+    for (env, algo, prompt), members in split.items():
+        if len(members) > 1:
+            names = ", ".join(dict.fromkeys(name for group in members for name, _ in group.named))
+            method = algo.upper() + ("" if prompt == PROMPT_NONE else f"+{prompt}")
+            notes.append(
+                f"{method} on {env}: {len(members)} curves, its runs differ in {names} "
+                "(--group-by algo,prompt draws one, listing the differences)"
+            )
+    return notes

@@ -5,11 +5,11 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from mpe2 import simple_reference_v3, simple_tag_v3
 from pettingzoo.test import parallel_api_test
 from stable_baselines3.common.env_checker import check_env
 
 from sb3_ctx.envs import SINGLE_AGENT_TASKS, MultiAgentTask, make_task
+from sb3_ctx.envs.mpe_versions import simple_reference, simple_tag
 from sb3_ctx.envs.reference import window_penalty
 from sb3_ctx.envs.tag import PreyTagScenario, flee_policy
 
@@ -184,7 +184,7 @@ def test_tag_prey_is_not_an_agent_and_starts_like_simple_tag() -> None:
     task = make_task("tag-3")
     assert task.parallel_env.possible_agents == ["adversary_0", "adversary_1", "adversary_2"]
     obs, _, _ = task.reset(seed=3)
-    shipped = simple_tag_v3.parallel_env(num_adversaries=3)
+    shipped = simple_tag.parallel_env(num_adversaries=3)
     shipped_obs, _ = shipped.reset(seed=3)
     # Same draws in the same order, same observation layout as a simple_tag adversary.
     for i in range(3):
@@ -254,7 +254,7 @@ def test_heuristic_prey_ends_farther_from_random_predators_than_a_random_prey() 
 
 def test_reference_2_is_simple_reference_as_shipped() -> None:
     task = make_task("reference-2")
-    assert isinstance(task.parallel_env.unwrapped, simple_reference_v3.raw_env)
+    assert isinstance(task.parallel_env.unwrapped, simple_reference.raw_env)
     assert len(task.parallel_env.unwrapped.world.landmarks) == 3
 
 

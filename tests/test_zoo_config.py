@@ -1,8 +1,12 @@
 """Zoo config resolution: layering, validation, clear errors."""
 
+from fnmatch import fnmatch
+from pathlib import Path
+
 import pytest
 
-from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from marl.cli import default_conf_path
+from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
 
 
 class ToyAlgorithm:
@@ -65,3 +69,18 @@ def test_subclass_forwarding_kwargs_accepts_parent_arguments():
     assert params == {"prompt": "pool", "batch_size": 4}
     with pytest.raises(ValueError, match="valid keys are: n_timesteps, prompt, learning_rate, batch_size"):
         resolve_hyperparameters({"x": {"bogus": 1}}, "x", ToyPrompted)
+
+
+def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for algo, task in (("qmix", "spread-3"), ("iql", "spread-3"), ("vdn", "spread-3"), ("drqn", "spread-1")):
+        assert task in read_yaml(default_conf_path(algo))
+
+
+def test_package_data_covers_every_shipped_config():
+    tomllib = pytest.importorskip("tomllib")
+    pyproject = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["sb3_ctx"]
+    shipped = [path.relative_to(ZOO_CONFIG_DIR.parent).as_posix() for path in ZOO_CONFIG_DIR.rglob("*.yml")]
+    assert {"zoo_configs/qmix.yml", "zoo_configs/profiles/quick.yml"} <= set(shipped)
+    assert [name for name in shipped if not any(fnmatch(name, pattern) for pattern in patterns)] == []

@@ -7,10 +7,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from mpe2 import simple_reference_v3, simple_spread_v3
 from pettingzoo import ParallelEnv
 
 from sb3_ctx.envs import reference, tag
+from sb3_ctx.envs.mpe_versions import simple_reference, simple_spread
 from sb3_ctx.envs.task import REWARD_REDUCTIONS, MultiAgentTask
 
 EPISODE_LIMIT = 25
@@ -44,7 +44,7 @@ class TaskFamily:
 
 
 def _build_spread(n: int, **kwargs: Any) -> ParallelEnv:
-    return simple_spread_v3.parallel_env(N=n, **kwargs)
+    return simple_spread.parallel_env(N=n, **kwargs)
 
 
 def _build_tag(n: int, **kwargs: Any) -> ParallelEnv:
@@ -53,7 +53,7 @@ def _build_tag(n: int, **kwargs: Any) -> ParallelEnv:
 
 def _build_reference(n: int, **kwargs: Any) -> ParallelEnv:
     # reference-2 is mpe2's simple_reference as shipped; larger N is the paper's variant.
-    return simple_reference_v3.parallel_env(**kwargs) if n == 2 else reference.parallel_env(N=n, **kwargs)
+    return simple_reference.parallel_env(**kwargs) if n == 2 else reference.parallel_env(N=n, **kwargs)
 
 
 FAMILIES: dict[str, TaskFamily] = {
