@@ -53,7 +53,7 @@ from reproduce import (
 )
 
 from marl.callbacks import EVAL_SEED_OFFSET
-from marl.plotting import RunCurve, aggregate
+from marl.plotting import RunCurve, aggregate, group_runs
 from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, read_progress, read_run_config
 from sb3_ctx.envs.demo import random_task_returns
 
@@ -66,6 +66,8 @@ PROMPT_ORDER = ("tree", "pool", PROMPT_NONE)  # the paper's column order: (T), (
 MODE_NAMES = {"tree": "tree", "pool": "pool", PROMPT_NONE: "plain"}
 PROMPT_COLORS = {"tree": "tab:blue", "pool": "tab:orange", PROMPT_NONE: "tab:gray"}
 ALGO_STYLES = ("-", "--", ":", "-.")
+#: Markers of the second, third, ... curve of one method whose runs differ in their hyperparameters.
+GROUP_MARKERS = (None, "o", "s", "^", "v", "D")
 NOT_REACHED = "not reached"
 NO_VALUE = "–"  # noqa: RUF001 (an en dash marks an empty cell)
 TIMES = "×"  # noqa: RUF001
@@ -685,12 +687,14 @@ class Report:
                 for prompt in self.prompts_of(task):
                     if prompted_only and prompt == PROMPT_NONE:
                         continue
-                    runs = self.method_runs(task, algo, prompt)
-                    curve = seed_curve([r.eval_curve if column is None else r.column_curve(column) for r in runs])
-                    if curve is not None:
-                        label = f"{method_label(algo, prompt)} ({curve.n_runs})"
-                        _band(ax, curve, label, PROMPT_COLORS[prompt], ALGO_STYLES[index % len(ALGO_STYLES)])
-                        drawn = True
+                    groups = figure_groups(self.method_runs(task, algo, prompt))
+                    for marker, (settings, runs) in zip(_markers(len(groups)), groups):
+                        curve = seed_curve([r.eval_curve if column is None else r.column_curve(column) for r in runs])
+                        if curve is not None:
+                            label = _label(method_label(algo, prompt), settings, curve.n_runs)
+                            style = ALGO_STYLES[index % len(ALGO_STYLES)]
+                            _band(ax, curve, label, PROMPT_COLORS[prompt], style, marker)
+                            drawn = True
             if column in (None, TRAIN_RETURN):
                 ax.axhline(self.random[task]["mean"], color="black", lw=0.8, ls=":", label="random policy")
             _finish_axes(ax, task, ylabel)
@@ -711,19 +715,24 @@ class Report:
         drawn = False
         for algo, row in zip(algos, grid):
             for task, ax in zip(tasks, row):
-                plain = self.eval_curve(self.method_runs(task, algo, PROMPT_NONE))
-                if plain is not None:
-                    ax.plot(plain.x, plain.mean, color=PROMPT_COLORS[PROMPT_NONE], ls=":", label=f"{algo.upper()}")
+                plain_groups = figure_groups(self.method_runs(task, algo, PROMPT_NONE))
+                for marker, (settings, runs) in zip(_markers(len(plain_groups)), plain_groups):
+                    plain = self.eval_curve(runs)
+                    if plain is not None:
+                        label = _label(algo.upper(), settings)
+                        ax.plot(
+                            plain.x, plain.mean, color=PROMPT_COLORS[PROMPT_NONE], ls=":", marker=marker, label=label
+                        )
                 for prompt in sorted(set(self.profile.prompts) - {PROMPT_NONE}, key=PROMPT_ORDER.index):
-                    runs = self.method_runs(task, algo, prompt)
-                    collaborative = self.checkpoint_curve(runs, "collaborative")
-                    utility = self.checkpoint_curve(runs, "utility")
-                    if collaborative is None or utility is None:
-                        continue
-                    label, color = method_label(algo, prompt), PROMPT_COLORS[prompt]
-                    _band(ax, collaborative, f"{label} collaborative ({collaborative.n_runs})", color, "-")
-                    ax.plot(utility.x, utility.mean, color=color, ls="--", marker=".", label=f"{label} utility")
-                    drawn = True
+                    for settings, runs in figure_groups(self.method_runs(task, algo, prompt)):
+                        collaborative = self.checkpoint_curve(runs, "collaborative")
+                        utility = self.checkpoint_curve(runs, "utility")
+                        if collaborative is None or utility is None:
+                            continue
+                        label, color = _label(method_label(algo, prompt), settings), PROMPT_COLORS[prompt]
+                        _band(ax, collaborative, f"{label} collaborative ({collaborative.n_runs})", color, "-")
+                        ax.plot(utility.x, utility.mean, color=color, ls="--", marker=".", label=f"{label} utility")
+                        drawn = True
                 _finish_axes(ax, f"{task}, {algo.upper()}", "greedy return")
         figure.suptitle("Collaborative controller (predictor until the switch, then utility): not the evaluation")
         if drawn:
@@ -739,12 +748,14 @@ class Report:
         for ax, ablation in zip(axes, self.profile.ablations):
             colors = iter(_palette(len(self.plan.ablations[ablation.name])))
             for value, ids in self.plan.ablations[ablation.name]:
-                curve = self.eval_curve([self.runs[i] for i in ids if i in self.runs])
+                groups = figure_groups([self.runs[i] for i in ids if i in self.runs])
                 color = next(colors)
-                if curve is not None:
-                    label = f"{ablation.param.split('.')[-1]}={format_param_value(value)} ({curve.n_runs})"
-                    _band(ax, curve, label, color, "-")
-                    drawn = True
+                for marker, (settings, runs) in zip(_markers(len(groups)), groups):
+                    curve = self.eval_curve(runs)
+                    if curve is not None:
+                        name = f"{ablation.param.split('.')[-1]}={format_param_value(value)}"
+                        _band(ax, curve, _label(name, settings, curve.n_runs), color, "-", marker)
+                        drawn = True
             _finish_axes(ax, textwrap.fill(ablation.title, TITLE_WIDTH), "greedy evaluation return")
         figure.suptitle("Ablations: greedy evaluation return")
         if drawn:
@@ -1016,8 +1027,33 @@ def _figure(panels: int) -> tuple[Figure, list[Axes]]:
     return figure, grid[0]
 
 
-def _band(ax: Axes, curve: SeedCurve, label: str, color: Any, style: str) -> None:
-    ax.plot(curve.x, curve.mean, color=color, ls=style, label=label)
+def figure_groups(runs: Sequence[RunData]) -> list[tuple[str, list[RunData]]]:
+    """
+    The runs of one method (or ablation value) as ``marl plot`` groups them (``marl.plotting.group_runs``: by
+    every hyperparameter but the seed), so that a figure never averages runs of other settings; one group,
+    unlabelled, when they share their settings. The tables use all the runs.
+
+    :param runs: The runs.
+    :return: Each group's named settings (``""``, or e.g. ``"n_envs=8"``) and its runs.
+    """
+    by_folder = {run.eval_curve.folder: run for run in runs}
+    groups = group_runs([run.eval_curve for run in runs])
+    return [(group.settings_label, [by_folder[curve.folder] for curve in group.runs]) for group in groups]
+
+
+def _markers(n: int) -> list[str | None]:
+    """:return: The markers of ``n`` curves of one method: none for the first (the only one, usually)."""
+    return [GROUP_MARKERS[i % len(GROUP_MARKERS)] for i in range(n)]
+
+
+def _label(name: str, settings: str, n_runs: int | None = None) -> str:
+    """:return: e.g. ``"QMIX+tree (3)"`` or ``"QMIX n_envs=8 (2)"``: the settings named where they differ."""
+    label = f"{name} {settings}" if settings else name
+    return label if n_runs is None else f"{label} ({n_runs})"
+
+
+def _band(ax: Axes, curve: SeedCurve, label: str, color: Any, style: str, marker: str | None = None) -> None:
+    ax.plot(curve.x, curve.mean, color=color, ls=style, marker=marker, label=label)
     ax.fill_between(curve.x, curve.mean - curve.std, curve.mean + curve.std, color=color, alpha=0.15)
 
 
