@@ -131,20 +131,32 @@ class MultiAgentController:
         q, hidden = self.agent(self.step_inputs(obs, last_actions), hidden)
         return q.view(obs.shape[0], self.n_agents, self.n_actions).cpu().numpy(), hidden
 
-    def select_actions(self, q_values: np.ndarray, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+    def select_actions(
+        self,
+        q_values: np.ndarray,
+        epsilon: float,
+        rng: np.random.Generator,
+        exploration_actions: np.ndarray | None = None,
+    ) -> np.ndarray:
         """
         Epsilon-greedy per agent: a uniformly random action with probability ``epsilon``, else the greedy one.
 
         :param q_values: ``[n_envs, n_agents, n_actions]``.
         :param epsilon: Exploration rate in ``[0, 1]``.
         :param rng: Source of the exploration noise.
+        :param exploration_actions: Optional ``[n_envs, n_agents]`` actions that an exploring agent takes instead
+            of the uniform one where they are ``>= 0`` (the predictor's, ``prompt_style="explore"``); the same
+            random numbers are drawn either way.
         :return: Actions ``[n_envs, n_agents]`` (int64).
         """
         actions = q_values.argmax(axis=-1)
         if epsilon > 0.0:
             # One draw serves both the explore coin and the random action.
             coin, pick = rng.random((2, *actions.shape))
-            actions = np.where(coin < epsilon, (pick * self.n_actions).astype(np.int64), actions)
+            random_actions = (pick * self.n_actions).astype(np.int64)
+            if exploration_actions is not None:
+                random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
+            actions = np.where(coin < epsilon, random_actions, actions)
         return actions.astype(np.int64, copy=False)
 
     # ---- learning, whole episodes -------------------------------------------------------------------

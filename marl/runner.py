@@ -37,6 +37,8 @@ class Task(Protocol):
 class Prompter(Protocol):
     """The seam for contextual prompting (see :class:`sb3_ctx.prompting.prompter.ContextualPrompter`)."""
 
+    guides_exploration: bool
+
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
     def observe(self, next_obs: np.ndarray) -> None: ...
@@ -157,8 +159,14 @@ class ParallelRunner:
         if self.needs_reset:
             self.reset()
         q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
-        actions = self.controller.select_actions(q_values, epsilon, rng)
-        if self.prompter is not None:
+        if self.prompter is None:
+            actions = self.controller.select_actions(q_values, epsilon, rng)
+        elif self.prompter.guides_exploration:
+            prompted, in_control = self.prompter.act(self.obs)
+            guide = np.where(in_control[:, None], prompted, -1)
+            actions = self.controller.select_actions(q_values, epsilon, rng, exploration_actions=guide)
+        else:
+            actions = self.controller.select_actions(q_values, epsilon, rng)
             prompted, in_control = self.prompter.act(self.obs)
             actions[in_control] = prompted[in_control]
         n_envs = self.num_envs

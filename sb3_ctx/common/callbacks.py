@@ -91,7 +91,14 @@ class MCT2Callback(BaseCallback):
 
     def _build(self) -> None:
         config = self.prompter.config
-        best = top_trajectories(self.storage, config.build_trajectories, config.gamma)
+        best = top_trajectories(
+            self.storage,
+            config.build_trajectories,
+            config.gamma,
+            ranking=config.route_ranking,
+            n_clusters=config.n_clusters,
+            seed=self.prompter.seed,
+        )
         sample = random_trajectories(self.storage, config.cluster_trajectories, self._rng)
         self.prompter.build(best, sample)
         self._builds += 1

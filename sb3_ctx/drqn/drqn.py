@@ -242,32 +242,45 @@ class DRQN(OffPolicyAlgorithm):
             self._rollout_state = self.policy.initial_state(self.n_envs)
         return result
 
-    def _explore(self, actions: np.ndarray, epsilon: float) -> np.ndarray:
-        """Replace each action by a uniformly random one with probability ``epsilon`` (epsilon-greedy)."""
+    def _explore(
+        self, actions: np.ndarray, epsilon: float, exploration_actions: np.ndarray | None = None
+    ) -> np.ndarray:
+        """
+        Replace each action by a uniformly random one with probability ``epsilon`` (epsilon-greedy).
+
+        :param exploration_actions: Optional actions an exploring env takes instead of the uniform one where
+            they are ``>= 0`` (PromptedDRQN's ``prompt_style="explore"``); the same random numbers are drawn.
+        """
         random_rows = np.random.rand(*actions.shape) < epsilon
         if not np.any(random_rows):
             return actions
         random_actions = self.action_space.start + np.random.randint(self.action_space.n, size=actions.shape)
+        if exploration_actions is not None:
+            random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
         return np.where(random_rows, random_actions, actions)
 
-    def _sample_action(
-        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        Epsilon-greedy actions of the training envs; the recurrent state advances even for random actions.
-
-        :param learning_starts: Steps of pure random actions (epsilon = 1) before learning starts.
-        :param action_noise: Unused (discrete actions).
-        :param n_envs: Number of training envs.
-        :return: The actions for the envs and for the replay buffer (the same for discrete actions).
-        """
+    def _epsilon_greedy(self, learning_starts: int, exploration_actions: np.ndarray | None = None) -> np.ndarray:
+        """Epsilon-greedy actions of the training envs; the recurrent state advances even for random actions."""
         greedy, self._rollout_state = self.policy.predict(
             self._last_obs,  # type: ignore[arg-type]
             self._rollout_state,
             self._last_episode_starts,
         )
         epsilon = 1.0 if self.num_timesteps < learning_starts else self.exploration_rate
-        actions = self._explore(greedy, epsilon)
+        return self._explore(greedy, epsilon, exploration_actions)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Epsilon-greedy actions of the training envs.
+
+        :param learning_starts: Steps of pure random actions (epsilon = 1) before learning starts.
+        :param action_noise: Unused (discrete actions).
+        :param n_envs: Number of training envs.
+        :return: The actions for the envs and for the replay buffer (the same for discrete actions).
+        """
+        actions = self._epsilon_greedy(learning_starts)
         return actions, actions
 
     def _store_transition(

@@ -88,7 +88,8 @@ class PromptedDRQN(DRQN):
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         """
-        The predictor's action where it is in control, DRQN's epsilon-greedy action elsewhere.
+        The predictor's action where it is in control, DRQN's epsilon-greedy action elsewhere (with
+        ``prompt_style="explore"``: the predictor's action replaces only the random action of exploring envs).
 
         The utility network's recurrent state advances in every env, so it can take over mid-episode.
         """
@@ -96,6 +97,10 @@ class PromptedDRQN(DRQN):
         starts = np.asarray(self._last_episode_starts, dtype=bool)
         if starts.any():
             self.prompter.episode_start(starts)
+        if self.prompter.guides_exploration:
+            prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
+            actions = self._epsilon_greedy(learning_starts, np.where(in_control, prompted[:, 0], -1))
+            return actions, actions
         actions, _ = super()._sample_action(learning_starts, action_noise, n_envs)
         prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
         if in_control.any():

@@ -11,7 +11,9 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
+from sklearn.cluster import KMeans
 
+from sb3_ctx.prompting.config import ROUTE_RANKINGS
 from sb3_ctx.prompting.trajectory import Trajectory
 
 
@@ -67,20 +69,57 @@ def discounted_returns(source: EpisodeSource, gamma: float) -> np.ndarray:
     return (rewards * mask * gamma ** steps[None, :]).sum(axis=1)
 
 
-def top_trajectories(source: EpisodeSource, k: int, gamma: float) -> list[Trajectory]:
+def start_advantages(source: EpisodeSource, gamma: float, n_clusters: int, seed: int | None = None) -> np.ndarray:
     """
-    The ``k`` stored episodes with the highest discounted return, best first.
+    Every stored episode's discounted return minus the mean return of the episodes whose start state falls
+    in the same k-means cluster (ours: an episode is good for where it started, not for a lucky start).
+
+    :param source: An episode buffer.
+    :param gamma: Discount of the returns.
+    :param n_clusters: At most this many clusters of the start states (fewer with fewer distinct starts).
+    :param seed: Seed of k-means.
+    :return: ``[len(source)]`` advantages.
+    """
+    returns = discounted_returns(source, gamma)
+    starts = source.state[: len(returns), 0].astype(np.float64)
+    k = min(n_clusters, len(np.unique(starts, axis=0)))
+    if k < 2:
+        return returns - returns.mean() if len(returns) else returns
+    labels = KMeans(n_clusters=k, n_init=1, random_state=seed).fit_predict(starts)
+    cluster_mean = np.bincount(labels, weights=returns, minlength=k) / np.bincount(labels, minlength=k)
+    return returns - cluster_mean[labels]
+
+
+def top_trajectories(
+    source: EpisodeSource,
+    k: int,
+    gamma: float,
+    ranking: str = "return",
+    n_clusters: int = 16,
+    seed: int | None = None,
+) -> list[Trajectory]:
+    """
+    The ``k`` best stored episodes, best first.
 
     :param source: An episode buffer.
     :param k: How many to take (fewer if the buffer holds fewer).
     :param gamma: Discount of the ranking return.
+    :param ranking: ``"return"`` (highest discounted return, the paper's) or ``"advantage"``
+        (:func:`start_advantages`, ours).
+    :param n_clusters: Start-state clusters of the ``"advantage"`` ranking.
+    :param seed: Seed of its k-means.
     """
-    returns = discounted_returns(source, gamma)
-    k = min(k, len(returns))
+    if ranking not in ROUTE_RANKINGS:
+        raise ValueError(f"top_trajectories ranking must be one of {list(ROUTE_RANKINGS)}, got {ranking!r}")
+    if ranking == "advantage":
+        scores = start_advantages(source, gamma, n_clusters, seed)
+    else:
+        scores = discounted_returns(source, gamma)
+    k = min(k, len(scores))
     if k == 0:
         return []
-    best = np.argpartition(-returns, k - 1)[:k]
-    best = best[np.argsort(-returns[best], kind="stable")]
+    best = np.argpartition(-scores, k - 1)[:k]
+    best = best[np.argsort(-scores[best], kind="stable")]
     return trajectories_at(source, best)
 
 

@@ -12,6 +12,8 @@ PROMPT_MODES: tuple[str, ...] = ("tree", "pool")
 PREDICTOR_BACKBONES: tuple[str, ...] = ("gru", "transformer")
 ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
 SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
+PROMPT_STYLES: tuple[str, ...] = ("prefix", "explore")
+ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
 
 
 @dataclass
@@ -52,6 +54,17 @@ class PromptConfig:
         ``"max"`` (the largest, the paper's) or ``"mean"`` (ours, an ablation: with many agents one agent's
         mismatch alone no longer ends the prompt).
     :param gamma: Discount of the tree's values and of the trajectories' returns.
+    :param prompt_share: Share of the training episodes that start under the predictor (ours; the paper
+        prompts every episode, 1.0). The others are played by the epsilon-greedy learner alone.
+    :param prompt_style: ``"prefix"`` (the paper's): the predictor chooses every agent's action until the
+        switch fires; ``"explore"`` (ours): until the switch fires, the predictor's action replaces the
+        uniformly random action of the agents that explore on this step, so the greedy utility actions are
+        still executed (and corrected) and the prompt fades out as epsilon anneals.
+    :param route_ranking: How the episodes that build the tree or pool are ranked: ``"return"`` (the
+        paper's: top discounted return) or ``"advantage"`` (ours: return minus the mean return of the episodes
+        whose start state falls in the same k-means cluster, so lucky start states stop dominating).
+    :param preset: The named preset the other fields were filled from by :meth:`from_dict` (``"paper"``
+        or ``"ours"``, see :data:`PRESETS`); the dataclass's own defaults are the paper's.
     """
 
     n_clusters: int = 16
@@ -79,6 +92,10 @@ class PromptConfig:
     switch_d_end: float = 0.2
     switch_agent_reduction: str = "max"
     gamma: float = 0.99
+    prompt_share: float = 1.0
+    prompt_style: str = "prefix"
+    route_ranking: str = "return"
+    preset: str = "paper"
 
     def __post_init__(self) -> None:
         positive_ints = (
@@ -116,6 +133,10 @@ class PromptConfig:
         _check_choice("route_noise", self.route_noise, ROUTE_NOISES)
         _check_choice("predictor_backbone", self.predictor_backbone, PREDICTOR_BACKBONES)
         _check_choice("switch_agent_reduction", self.switch_agent_reduction, SWITCH_REDUCTIONS)
+        _check_float("prompt_share", self.prompt_share, low=0.0, high=1.0, low_open=True)
+        _check_choice("prompt_style", self.prompt_style, PROMPT_STYLES)
+        _check_choice("route_ranking", self.route_ranking, ROUTE_RANKINGS)
+        _check_choice("preset", self.preset, tuple(PRESETS))
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -127,7 +148,9 @@ class PromptConfig:
         """
         Build a config from a plain mapping (YAML, CLI), rejecting unknown keys.
 
-        :param values: Field names to values; missing fields take their defaults.
+        The mapping's ``preset`` (default :data:`DEFAULT_PRESET`) fills every field it does not set itself.
+
+        :param values: Field names to values; missing fields take the preset's values.
         :return: The validated config.
         """
         values = dict(values or {})
@@ -135,7 +158,20 @@ class PromptConfig:
         unknown = sorted(set(values) - set(valid))
         if unknown:
             raise ValueError(f"Unknown prompt_config key(s) {unknown}; valid keys are: {', '.join(valid)}")
-        return cls(**values)
+        preset = values.setdefault("preset", DEFAULT_PRESET)
+        if preset not in PRESETS:
+            raise ValueError(f"Unknown prompt_config preset {preset!r}; valid presets are: {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[preset], **values})
+
+    @classmethod
+    def from_saved(cls, values: dict[str, Any]) -> PromptConfig:
+        """
+        Read a config saved by :meth:`to_dict`, also one saved before presets existed (it is the paper's).
+
+        :param values: A saved mapping.
+        :return: The validated config.
+        """
+        return cls.from_dict({"preset": "paper", **values})
 
     def to_dict(self) -> dict[str, Any]:
         """Plain mapping of every field, the inverse of :meth:`from_dict`."""
@@ -144,6 +180,17 @@ class PromptConfig:
     def replace(self, **changes: Any) -> PromptConfig:
         """A validated copy with some fields changed."""
         return PromptConfig.from_dict({**self.to_dict(), **changes})
+
+
+#: Named presets (fields not listed keep the dataclass defaults). ``paper``: the paper's Table 3 reading, exactly
+#: what the committed ``quick`` results were made with. ``ours``: the combination chosen by the prompting screen
+#: (docs/prompting.md).
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "ours": {},
+}
+#: The preset :meth:`PromptConfig.from_dict` applies when a mapping names none.
+DEFAULT_PRESET = "paper"
 
 
 def _check_int(name: str, value: Any, minimum: int) -> None:

@@ -551,7 +551,7 @@ class ContextualPredictor:
 
         :param state: A :meth:`state_dict` result.
         """
-        config = PromptConfig.from_dict(state["config"])
+        config = PromptConfig.from_saved(state["config"])
         saved = (state["n_agents"], state["obs_dim"], state["n_actions"], state["context_len"])
         saved += (config.predictor_backbone, config.predictor_hidden_dim)
         own = (self.n_agents, self.obs_dim, self.n_actions, self.context_len)
@@ -577,7 +577,7 @@ class ContextualPredictor:
             state["n_agents"],
             state["obs_dim"],
             state["n_actions"],
-            config=PromptConfig.from_dict(state["config"]),
+            config=PromptConfig.from_saved(state["config"]),
             device=device,
             seed=state["seed"],
             context_len=state["context_len"],

@@ -94,6 +94,8 @@ class ContextualPrompter:
         )
         self.switch = SwitchFunction(self.config, episode_limit=episode_limit, n_envs=n_envs)
         self._rng = np.random.default_rng(seed)
+        # Its own stream, so that route selection draws the same numbers whatever the prompt share.
+        self._share_rng = np.random.default_rng(None if seed is None else [seed, 1])
         self._hidden = self.predictor.initial_hidden(n_envs)
         self._predicted_next_obs = np.zeros((n_envs, n_agents, obs_dim), dtype=np.float32)
         # An env is prompted only if the predictor was ready when its episode started.
@@ -102,6 +104,12 @@ class ContextualPrompter:
         self._finished: list[EpisodePromptStats] = []
         self.predictor_trained = False
         self.last_fit_metrics: dict[str, float] = {}
+
+    @property
+    def guides_exploration(self) -> bool:
+        """Whether the predictor's actions replace the random actions of exploring agents (``prompt_style``
+        ``"explore"``) instead of every agent's action (``"prefix"``)."""
+        return self.config.prompt_style == "explore"
 
     @property
     def active(self) -> bool:
@@ -124,7 +132,8 @@ class ContextualPrompter:
             self.n_actions,
             self.episode_limit,
             n_envs,
-            self.config,
+            # The collaborative controller is the paper's: every episode, the predictor's whole prefix.
+            self.config.replace(prompt_share=1.0, prompt_style="prefix"),
             seed=self.seed,
             predictor=self.predictor,
         )
@@ -157,7 +166,10 @@ class ContextualPrompter:
             )
         self.switch.reset(mask)
         self._hidden = self.predictor.reset_hidden(self._hidden, mask)
-        self._prompting[mask] = self.active
+        prompting = self.active
+        if prompting and self.config.prompt_share < 1.0:
+            prompting = self._share_rng.random(int(mask.sum())) < self.config.prompt_share
+        self._prompting[mask] = prompting
         self._prompted_steps[mask] = 0
 
     def pop_episode_stats(self) -> list[EpisodePromptStats]:
@@ -236,7 +248,7 @@ class ContextualPrompter:
         if strict and state["mode"] != self.mode:
             raise ValueError(f"Saved prompter state was made with prompt mode {state['mode']!r}, not {self.mode!r}")
         # Read through PromptConfig, so a state saved before a field existed compares with its default.
-        saved, mine = PromptConfig.from_dict(state["config"]).to_dict(), self.config.to_dict()
+        saved, mine = PromptConfig.from_saved(state["config"]).to_dict(), self.config.to_dict()
         differing = {name: (saved[name], mine[name]) for name in mine if saved[name] != mine[name]}
         if strict and differing:
             raise ValueError(f"Saved prompter state was made with another prompt_config (saved, current): {differing}")

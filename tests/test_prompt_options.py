@@ -1,0 +1,150 @@
+"""The prompting options beyond the paper (ours): presets, prompt share, exploration style, advantage ranking."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from marl.cli import parse_params
+from marl.controller import MultiAgentController
+from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.drqn import PromptedDRQN
+from sb3_ctx.prompting.bridge import start_advantages, top_trajectories
+from sb3_ctx.prompting.config import DEFAULT_PRESET, PRESETS, PromptConfig
+from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.trajectory import Trajectory
+
+# ---- presets ----------------------------------------------------------------------------------------
+
+
+def test_paper_preset_is_the_dataclass_defaults():
+    assert PromptConfig.from_dict({"preset": "paper"}) == PromptConfig()
+    assert PromptConfig().preset == "paper"
+
+
+def test_default_preset_fills_what_the_mapping_leaves_out():
+    config = PromptConfig.from_dict({"sample_width": 20})
+    expected = PromptConfig(**{**PRESETS[DEFAULT_PRESET], "sample_width": 20, "preset": DEFAULT_PRESET})
+    assert config == expected
+
+
+def test_explicit_fields_win_over_the_preset():
+    config = PromptConfig.from_dict({"preset": "ours", "prompt_share": 0.3})
+    assert config.prompt_share == 0.3 and config.preset == "ours"
+
+
+def test_unknown_preset_names_the_valid_ones():
+    with pytest.raises(ValueError, match="preset 'fast'.*paper, ours"):
+        PromptConfig.from_dict({"preset": "fast"})
+
+
+def test_round_trip_and_configs_saved_before_presets_read_as_paper():
+    ours = PromptConfig.from_dict({"preset": "ours"})
+    assert PromptConfig.from_dict(ours.to_dict()) == ours
+    saved = PromptConfig().to_dict()
+    for name in ("preset", "prompt_share", "prompt_style", "route_ranking"):
+        del saved[name]
+    assert PromptConfig.from_saved(saved) == PromptConfig()
+
+
+def test_cli_params_select_a_preset():
+    assert parse_params(["prompt_config.preset:paper"]) == {"prompt_config": {"preset": "paper"}}
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [("prompt_share", 0.0, "prompt_share"), ("prompt_share", 1.5, "prompt_share"), ("prompt_style", "x", "prefix")],
+)
+def test_bad_option_values_are_named(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        PromptConfig(**{field: value})
+
+
+# ---- prompt share -----------------------------------------------------------------------------------
+
+
+def active_prompter(n_envs: int, **config) -> ContextualPrompter:
+    prompter = ContextualPrompter("pool", 2, 3, 4, 5, n_envs=n_envs, config=PromptConfig(**config), seed=0)
+    prompter.predictor_trained = True
+    return prompter
+
+
+@pytest.mark.parametrize("share", [1.0, 0.5, 0.2])
+def test_prompt_share_is_the_share_of_prompted_episodes(share: float):
+    prompter = active_prompter(n_envs=1000, prompt_share=share)
+    prompter.episode_start()
+    assert prompter.in_control().mean() == pytest.approx(share, abs=0.05)
+
+
+def test_prompt_share_draws_nothing_from_the_route_stream():
+    shared, full = active_prompter(8, prompt_share=0.5), active_prompter(8)
+    shared.episode_start()
+    full.episode_start()
+    assert shared._rng.random() == full._rng.random()
+
+
+def test_collaborative_controller_is_the_paper_prefix_for_every_episode():
+    evaluation = active_prompter(4, prompt_share=0.1, prompt_style="explore").for_evaluation(4)
+    evaluation.episode_start()
+    assert evaluation.in_control().all() and not evaluation.guides_exploration
+
+
+# ---- exploration style ------------------------------------------------------------------------------
+
+
+def test_exploring_agents_take_the_guide_action_and_greedy_ones_do_not():
+    controller = MultiAgentController(3, 4, 5)
+    q = np.zeros((400, 3, 5))
+    q[..., 4] = 1.0
+    guide = np.full((400, 3), 1)
+    guide[:200] = -1  # no guide there: uniform exploration
+    plain = controller.select_actions(q, 0.5, np.random.default_rng(0))
+    guided = controller.select_actions(q, 0.5, np.random.default_rng(0), exploration_actions=guide)
+    explored = plain[200:] != 4
+    assert set(np.unique(guided[200:])) == {1, 4}
+    np.testing.assert_array_equal(guided[:200], plain[:200])  # the same random numbers either way
+    assert (guided[200:][explored] == 1).all()
+    assert (controller.select_actions(q, 0.0, np.random.default_rng(0), exploration_actions=guide) == 4).all()
+
+
+def test_prompted_drqn_explore_style_keeps_greedy_actions():
+    model = PromptedDRQN("spread-1", prompt="pool", prompt_config={"prompt_style": "explore"}, seed=0)
+    greedy = np.array([3] * 500)
+    np.random.seed(0)
+    explored = model._explore(greedy, 0.3, exploration_actions=np.full(500, 1))
+    assert set(np.unique(explored)) == {1, 3}
+    assert (explored == 1).mean() == pytest.approx(0.3, abs=0.07)
+
+
+# ---- advantage ranking ------------------------------------------------------------------------------
+
+
+def two_start_storage() -> EpisodeStorage:
+    """Start A (state 0) is lucky: every return near 10; start B (state 5): returns near 0, one of 4."""
+    storage = EpisodeStorage(capacity=40, max_length=2, n_agents=1, obs_dim=1, state_dim=1)
+    rng = np.random.default_rng(0)
+    for episode in range(40):
+        lucky = episode < 20
+        start = 0.0 if lucky else 5.0
+        value = 10.0 + rng.normal(0, 0.1) if lucky else (4.0 if episode == 30 else rng.normal(0, 0.1))
+        obs = np.full((3, 1, 1), start, dtype=np.float32)
+        rewards = np.array([value, 0.0], dtype=np.float32)
+        storage.add(Trajectory(obs, obs[:, 0], np.zeros((2, 1), dtype=np.int64), rewards, terminated=False))
+    return storage
+
+
+def test_advantage_is_the_return_against_its_start_cluster():
+    storage = two_start_storage()
+    advantages = start_advantages(storage, gamma=1.0, n_clusters=2, seed=0)
+    assert advantages.argmax() == 30
+    assert abs(advantages[:20].mean()) < 1e-9 and abs(advantages[20:].mean()) < 1e-9
+
+
+def test_return_ranking_takes_lucky_starts_and_advantage_ranking_does_not():
+    storage = two_start_storage()
+    by_return = top_trajectories(storage, 1, gamma=1.0)
+    by_advantage = top_trajectories(storage, 1, gamma=1.0, ranking="advantage", n_clusters=2, seed=0)
+    assert by_return[0].obs[0, 0, 0] == 0.0
+    assert by_advantage[0].obs[0, 0, 0] == 5.0 and by_advantage[0].rewards[0] == 4.0
+    with pytest.raises(ValueError, match="ranking must be one of"):
+        top_trajectories(storage, 1, gamma=1.0, ranking="luck")
