@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from stable_baselines3.common.callbacks import BaseCallback
 
+from marl import QMIX
 from marl.cli import parse_params
 from marl.controller import MultiAgentController
 from sb3_ctx.common.episode_storage import EpisodeStorage
@@ -148,3 +150,30 @@ def test_return_ranking_takes_lucky_starts_and_advantage_ranking_does_not():
     assert by_advantage[0].obs[0, 0, 0] == 5.0 and by_advantage[0].rewards[0] == 4.0
     with pytest.raises(ValueError, match="ranking must be one of"):
         top_trajectories(storage, 1, gamma=1.0, ranking="luck")
+
+
+# ---- diagnostics ------------------------------------------------------------------------------------
+
+
+class LoggedValues(BaseCallback):
+    """Keeps the last value of each prompt/ figure the learner logged."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.values: dict[str, float] = {}
+
+    def _on_step(self) -> bool:
+        self.values.update({k: v for k, v in self.logger.name_to_value.items() if k.startswith("prompt/")})
+        return True
+
+
+def test_prompted_and_epsilon_greedy_episode_returns_are_logged_apart():
+    config = {"warmup_episodes": 4, "predictor_train_interval": 100, "prompt_share": 0.5, "n_routes": 4}
+    model = QMIX("spread-3", prompt="pool", prompt_config=config, seed=0, batch_size=4, hidden_dim=8)
+    logged = LoggedValues()
+    model.learn(1500, callback=logged)
+    storage = model.episode_storage
+    returns = storage.rewards[: len(storage)].sum(axis=1)
+    for name in ("prompt/prompted_return", "prompt/unprompted_return"):
+        assert returns.min() <= logged.values[name] <= returns.max()
+    assert logged.values["prompt/prompted_return"] != logged.values["prompt/unprompted_return"]

@@ -25,7 +25,10 @@ class MCT2Callback(BaseCallback):
     Logged: ``prompt/ratio`` (share of training steps driven by the predictor, last 100 episodes),
     ``prompt/relay_step``, ``prompt/tree_nodes`` and ``prompt/tree_depth`` (trajectories kept and
     their longest length for the pool), ``prompt/expansions``,
-    ``prompt/builds``, ``prompt/predictor_acc``, ``prompt/predictor_obs_mse``, ``prompt/predictor_loss``.
+    ``prompt/builds``, ``prompt/predictor_acc``, ``prompt/predictor_obs_mse``, ``prompt/predictor_loss``, and
+    the mean undiscounted return of the last 100 training episodes that started under the predictor
+    (``prompt/prompted_return``) and of those that did not (``prompt/unprompted_return``: the warm-up's,
+    and with ``prompt_share < 1`` the epsilon-greedy episodes beside the prompted ones).
 
     :param verbose: Verbosity level (1 prints each build).
     """
@@ -40,6 +43,9 @@ class MCT2Callback(BaseCallback):
         self._expansions = 0
         self._ratios: deque[float] = deque(maxlen=100)
         self._relays: deque[float] = deque(maxlen=100)
+        # Returns of stored episodes not yet paired with their prompt figures (both arrive in finishing order).
+        self._pending_returns: deque[float] = deque()
+        self._returns_by_prompting: dict[bool, deque[float]] = {True: deque(maxlen=100), False: deque(maxlen=100)}
         self._rng = np.random.default_rng()
 
     @property
@@ -83,6 +89,9 @@ class MCT2Callback(BaseCallback):
     def _insert_new_episodes(self) -> None:
         rows = self.storage.newest_indices(self._seen_episodes)
         self._seen_episodes = self.storage.n_added
+        self._pending_returns.extend(
+            float(self.storage.rewards[row, : self.storage.lengths[row]].sum()) for row in rows
+        )
         if not self.prompter.routes.is_built or len(rows) == 0:
             return
         for trajectory in trajectories_at(self.storage, rows):
@@ -124,6 +133,11 @@ class MCT2Callback(BaseCallback):
             self._ratios.append(episode.prompted_steps / episode.length)
             if episode.prompted:
                 self._relays.append(episode.relay_step)
+            if self._pending_returns:
+                self._returns_by_prompting[episode.prompted].append(self._pending_returns.popleft())
+        for prompted, name in ((True, "prompt/prompted_return"), (False, "prompt/unprompted_return")):
+            if self._returns_by_prompting[prompted]:
+                self.logger.record(name, float(np.mean(self._returns_by_prompting[prompted])))
         self.logger.record("prompt/ratio", float(np.mean(self._ratios)))
         if self._relays:
             self.logger.record("prompt/relay_step", float(np.mean(self._relays)))
