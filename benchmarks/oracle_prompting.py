@@ -1,0 +1,119 @@
+"""
+The oracle row of the prompting research (issue 11): prompting with good routes, as an upper bound.
+
+A plain learner is trained first (the route source, ``--source-steps`` env steps), then each oracle run is a
+prompted ``marl train`` run whose tree (or pool) is built, before its first step, from ``--route-episodes``
+greedy episodes of that trained policy instead of from its own replay buffer, and never rebuilt from the
+buffer (``prompt_config.rebuild_interval`` past the budget; its own episodes are still inserted). Whatever
+the oracle run does not gain over plain learning is not the route source's fault: it is the predictor, the
+switch or what prompted data does to the value learner.
+
+::
+
+    python benchmarks/oracle_prompting.py --results results/prompting --seeds 0 1 2
+
+Writes ``<results>/oracle/source/`` (the trained plain run) and ``<results>/oracle/seed<k>/`` (run folders as
+``marl train`` writes them: config.yml, progress.csv, evaluations.npz), skipping what is already complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch as th
+
+from marl.algorithms import MultiAgentAlgorithm
+from marl.cli import build_parser, make_model, resolve_run_config, run_training
+from marl.run_folder import FINAL_MODEL_FILE, create_run_folder, read_evaluations, write_run_config
+from sb3_ctx.prompting.trajectory import Trajectory
+
+# Route episodes are played on seeds no training or evaluation run uses.
+ROUTE_SEED = 500_000
+
+
+def train_args(
+    algo: str, task: str, prompt: str, seed: int, steps: int, root: Path, params: list[str], eval_freq: int
+) -> list[str]:
+    """:return: ``marl train`` arguments of one run: one thread, 20 evaluation episodes every ``eval_freq`` steps."""
+    args = ["train", "--algo", algo, "--env", task, "--prompt", prompt, "--seed", str(seed), "-n", str(steps)]
+    args += ["-f", str(root), "--eval-freq", str(eval_freq), "--eval-episodes", "20", "--save-freq", "0"]
+    args += ["--num-threads", "1"]
+    return args + (["--params", *params] if params else [])
+
+
+def run_folder(root: Path) -> Path | None:
+    """:return: The one run folder under ``root`` that holds a final model, if any."""
+    done = [path.parent for path in root.glob(f"*/*/{FINAL_MODEL_FILE}")]
+    return done[0] if done else None
+
+
+def greedy_episodes(model_path: Path, n_episodes: int) -> list[Trajectory]:
+    """:return: ``n_episodes`` greedy episodes of a trained multi-agent model, on the route seeds."""
+    model = MultiAgentAlgorithm.load(model_path)
+    return model.runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=ROUTE_SEED)
+
+
+def train(argv: list[str], routes: list[Trajectory] | None = None) -> Path:
+    """Run ``marl train`` in-process; with ``routes``, build the prompter's route source from them first."""
+    args = build_parser().parse_args(argv)
+    config = resolve_run_config(args)
+    model = make_model(config)
+    if routes is not None:
+        model.prompter.build(routes, routes)
+    folder = create_run_folder(args.log_folder, config.algo, config.prompt, config.env)
+    write_run_config(folder, config)
+    if routes is not None:
+        returns = [float(t.rewards.sum()) for t in routes]
+        (folder / "oracle.json").write_text(json.dumps({"route_episodes": len(routes), "route_returns": returns}))
+    status = run_training(model, config, folder, args, resume=False)
+    if status != 0:
+        raise SystemExit(status)
+    return folder
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", type=Path, required=True, help="results folder (gets oracle/)")
+    parser.add_argument("--algo", default="qmix")
+    parser.add_argument("--task", default="spread-3")
+    parser.add_argument("--prompt", default="tree", choices=["tree", "pool"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--budget", type=int, default=25_000, help="env steps of each oracle run")
+    parser.add_argument("--source-steps", type=int, default=100_000, help="env steps of the route source's training")
+    parser.add_argument("--source-seed", type=int, default=100)
+    parser.add_argument("--route-episodes", type=int, default=400, help="greedy episodes that build the routes")
+    parser.add_argument("--eval-freq", type=int, default=2500, help="the screen profile's evaluation schedule")
+    parser.add_argument("--params", nargs="*", default=["prompt_config.preset:paper"], help="as marl train --params")
+    args = parser.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    th.set_num_threads(1)
+    root = args.results / "oracle"
+    source_root = root / "source"
+    source = run_folder(source_root)
+    if source is None:
+        argv = train_args(
+            args.algo, args.task, "none", args.source_seed, args.source_steps, source_root, [], args.eval_freq
+        )
+        source = train(argv)
+    source_eval = read_evaluations(source).results.mean(axis=1)
+    print(f"oracle source {source}: final greedy return {source_eval[-1]:.2f}")
+    routes = greedy_episodes(source / FINAL_MODEL_FILE, args.route_episodes)
+    print(f"{len(routes)} route episodes, mean return {np.mean([t.rewards.sum() for t in routes]):.2f}")
+    # Never rebuilt from the buffer within the budget: the routes stay the oracle's (plus inserted episodes).
+    params = [*args.params, f"prompt_config.rebuild_interval:{10 * args.budget}"]
+    for seed in args.seeds:
+        seed_root = root / f"seed{seed}"
+        if run_folder(seed_root) is not None:
+            print(f"oracle seed {seed}: complete, skipped")
+            continue
+        argv = train_args(args.algo, args.task, args.prompt, seed, args.budget, seed_root, params, args.eval_freq)
+        folder = train(argv, routes)
+        print(f"oracle seed {seed}: {folder}, evaluations {read_evaluations(folder).results.mean(axis=1).round(1)}")
+
+
+if __name__ == "__main__":
+    main()
