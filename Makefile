@@ -42,13 +42,15 @@ lock: $(BIN)/python
 	echo "$(TORCH)" | $(BIN)/uv pip compile pyproject.toml --extra dev --python-version 3.11 $(FIND_LINKS) \
 		--constraint - --no-emit-package torch --custom-compile-command "make lock" --quiet --output-file $(LOCK)
 
-# For maintainers, not CI: the default tests against the newest releases the ranges allow (catches the next break).
+# For maintainers, not CI: the default tests against the newest releases the ranges allow (catches the next break);
+# torch stays on the pinned CPU wheel.
 test-latest:
 	rm -rf $(LATEST_VENV)
 	$(PYTHON) -m venv $(LATEST_VENV)
 	$(LATEST_VENV)/bin/pip install --quiet --upgrade pip
+	echo "$(TORCH)" > $(LATEST_VENV)/torch-pin.txt
 	$(LATEST_VENV)/bin/pip install --quiet $(TORCH)
-	$(LATEST_VENV)/bin/pip install --quiet --upgrade --upgrade-strategy eager -e ".[dev]"
+	$(LATEST_VENV)/bin/pip install --quiet --upgrade --upgrade-strategy eager -c $(LATEST_VENV)/torch-pin.txt -e ".[dev]"
 	$(LATEST_VENV)/bin/pip freeze --exclude-editable > $(LATEST_VENV)/versions.txt
 	$(LATEST_VENV)/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
 
