@@ -3,7 +3,7 @@
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage
 from sb3_ctx.drqn import DRQN, EpisodeSequenceBuffer, GruQPolicy, MlpGruPolicy, PromptedDRQN
-from sb3_ctx.envs import MultiAgentTask, make_task  # importing sb3_ctx.envs registers "spread-1", "tag-1"
+from sb3_ctx.envs import MultiAgentTask, make_task, make_vec_task  # registers the "spread-1", "tag-1" gym envs
 from sb3_ctx.prompting.bridge import EpisodeSource, random_trajectories, top_trajectories, trajectories_at
 from sb3_ctx.prompting.clustering import DepthClustering
 from sb3_ctx.prompting.config import PromptConfig
@@ -40,6 +40,7 @@ __all__ = [
     "TrajectoryPool",
     "TrajectoryTree",
     "make_task",
+    "make_vec_task",
     "random_trajectories",
     "top_trajectories",
     "trajectories_at",

@@ -8,6 +8,7 @@ The MPE task suite: spread-N, tag-N, reference-N.
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS, SingleAgentTaskEnv, register_gym_envs
 from sb3_ctx.envs.suite import FAMILIES, make_task, parse_task_id
 from sb3_ctx.envs.task import MultiAgentTask
+from sb3_ctx.envs.vector import make_vec_task
 
 register_gym_envs()
 
@@ -17,6 +18,7 @@ __all__ = [
     "MultiAgentTask",
     "SingleAgentTaskEnv",
     "make_task",
+    "make_vec_task",
     "parse_task_id",
     "register_gym_envs",
 ]
