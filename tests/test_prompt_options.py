@@ -177,3 +177,66 @@ def test_prompted_and_epsilon_greedy_episode_returns_are_logged_apart():
     for name in ("prompt/prompted_return", "prompt/unprompted_return"):
         assert returns.min() <= logged.values[name] <= returns.max()
     assert logged.values["prompt/prompted_return"] != logged.values["prompt/unprompted_return"]
+
+
+# ---- calibrated switch ------------------------------------------------------------------------------
+
+
+def calibrated_prompter(quantile: float = 0.9) -> tuple[ContextualPrompter, dict[str, float], list[Trajectory]]:
+    rng = np.random.default_rng(0)
+    config = PromptConfig(
+        n_routes=8, predictor_epochs=20, warmup_episodes=0, switch_distance="calibrated", switch_quantile=quantile
+    )
+    prompter = ContextualPrompter("pool", 2, 4, 3, 6, n_envs=1, config=config, seed=0)
+    trajectories = []
+    for _ in range(12):
+        obs = np.cumsum(rng.normal(0, 0.01, (7, 2, 4)), axis=0).astype(np.float32) + 1.0
+        trajectories.append(Trajectory(obs, obs.reshape(7, -1), rng.integers(0, 3, (6, 2)), np.ones(6), False))
+    prompter.build(trajectories, trajectories)
+    metrics = prompter.train_predictor()
+    return prompter, metrics, trajectories
+
+
+def test_teacher_forced_errors_match_what_the_predictor_expects_when_acting():
+    prompter, _, _ = calibrated_prompter()
+    route = prompter.routes.select_routes(1)[0]
+    predicted_change, real_change = prompter.predictor.prediction_errors([route])
+    assert predicted_change.shape == real_change.shape == (route.length, 2, 4)
+    hidden = prompter.predictor.initial_hidden(1)
+    for t in range(route.length):
+        _, next_obs, hidden = prompter.predictor.act(route.obs[t][None], hidden)
+        np.testing.assert_allclose(next_obs[0] - route.obs[t], predicted_change[t], atol=1e-5)
+    np.testing.assert_allclose(real_change, route.next_obs - route.obs, atol=1e-6)
+
+
+def test_calibrated_threshold_is_the_quantile_of_the_scaled_held_out_errors():
+    prompter, metrics, _ = calibrated_prompter(quantile=0.75)
+    routes = prompter.routes.select_routes(4)
+    threshold = prompter._calibrate_switch(routes)
+    predicted, real = prompter.predictor.prediction_errors(routes)
+    scale = np.sqrt((real.astype(np.float64) ** 2).mean(axis=(0, 1))) + 1e-3
+    errors = np.sqrt((((predicted - real) / scale) ** 2).mean(axis=-1)).max(axis=-1)
+    assert threshold == pytest.approx(np.quantile(errors, 0.75))
+    assert prompter.switch.calibrated_threshold == threshold and "switch_threshold" in metrics
+
+
+def test_calibrated_switch_sees_a_small_mismatch_that_cosine_misses():
+    prompter, _, _ = calibrated_prompter()
+    prompter.switch.calibrate(np.full(4, 0.01), threshold=2.0)
+    real = np.ones((1, 2, 4))
+    predicted = real.copy()
+    predicted[0, 0, 0] += 0.1  # ten steps' worth of that feature's motion, a 0.1 % change of the vector
+    assert prompter.switch.distance(predicted, real)[0] < 0.01  # the paper's cosine keeps the predictor
+    prompter.switch.reset()
+    assert not prompter.switch.update(predicted, real)[0]
+    prompter.switch.reset()
+    assert prompter.switch.update(real + 0.005, real)[0]  # half a step's motion: within tolerance
+
+
+def test_calibration_travels_with_the_prompter_state_and_to_evaluation():
+    prompter, _, _ = calibrated_prompter()
+    restored = ContextualPrompter("pool", 2, 4, 3, 6, n_envs=1, config=prompter.config, seed=1)
+    restored.load_state_dict(prompter.state_dict())
+    np.testing.assert_array_equal(restored.switch.feature_scale, prompter.switch.feature_scale)
+    evaluation = prompter.for_evaluation(3)
+    assert evaluation.switch.calibrated_threshold == prompter.switch.calibrated_threshold

@@ -25,7 +25,8 @@ class MCT2Callback(BaseCallback):
     Logged: ``prompt/ratio`` (share of training steps driven by the predictor, last 100 episodes),
     ``prompt/relay_step``, ``prompt/tree_nodes`` and ``prompt/tree_depth`` (trajectories kept and
     their longest length for the pool), ``prompt/expansions``,
-    ``prompt/builds``, ``prompt/predictor_acc``, ``prompt/predictor_obs_mse``, ``prompt/predictor_loss``, and
+    ``prompt/builds``, ``prompt/predictor_acc``, ``prompt/predictor_obs_mse``, ``prompt/predictor_loss``,
+    ``prompt/switch_threshold`` (the calibrated switch's), and
     the mean undiscounted return of the last 100 training episodes that started under the predictor
     (``prompt/prompted_return``) and of those that did not (``prompt/unprompted_return``: the warm-up's,
     and with ``prompt_share < 1`` the epsilon-greedy episodes beside the prompted ones).
@@ -124,6 +125,8 @@ class MCT2Callback(BaseCallback):
             self.logger.record("prompt/predictor_acc", metrics["action_accuracy"])
             self.logger.record("prompt/predictor_obs_mse", metrics["obs_mse"])
             self.logger.record("prompt/predictor_loss", metrics["loss"])
+            if "switch_threshold" in metrics:
+                self.logger.record("prompt/switch_threshold", metrics["switch_threshold"])
 
     def _record_episode_stats(self) -> None:
         finished = self.prompter.pop_episode_stats()

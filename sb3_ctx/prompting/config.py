@@ -14,6 +14,7 @@ ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
 SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
 PROMPT_STYLES: tuple[str, ...] = ("prefix", "explore")
 ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
+SWITCH_DISTANCES: tuple[str, ...] = ("cosine", "calibrated")
 
 
 @dataclass
@@ -63,6 +64,11 @@ class PromptConfig:
     :param route_ranking: How the episodes that build the tree or pool are ranked: ``"return"`` (the
         paper's: top discounted return) or ``"advantage"`` (ours: return minus the mean return of the episodes
         whose start state falls in the same k-means cluster, so lucky start states stop dominating).
+    :param switch_distance: What the switch measures: ``"cosine"`` (the paper's: cosine distance of raw
+        observations against ``switch_threshold``) or ``"calibrated"`` (ours: the RMS over features of the
+        prediction error, each feature scaled by how much it moves per step on the routes, against the
+        ``switch_quantile`` of the same error on routes held out of the predictor's training round).
+    :param switch_quantile: Quantile of the held-out errors that the calibrated switch tolerates.
     :param preset: The named preset the other fields were filled from by :meth:`from_dict` (``"paper"``
         or ``"ours"``, see :data:`PRESETS`); the dataclass's own defaults are the paper's.
     """
@@ -95,6 +101,8 @@ class PromptConfig:
     prompt_share: float = 1.0
     prompt_style: str = "prefix"
     route_ranking: str = "return"
+    switch_distance: str = "cosine"
+    switch_quantile: float = 0.9
     preset: str = "paper"
 
     def __post_init__(self) -> None:
@@ -136,6 +144,8 @@ class PromptConfig:
         _check_float("prompt_share", self.prompt_share, low=0.0, high=1.0, low_open=True)
         _check_choice("prompt_style", self.prompt_style, PROMPT_STYLES)
         _check_choice("route_ranking", self.route_ranking, ROUTE_RANKINGS)
+        _check_choice("switch_distance", self.switch_distance, SWITCH_DISTANCES)
+        _check_float("switch_quantile", self.switch_quantile, low=0.0, high=1.0)
         _check_choice("preset", self.preset, tuple(PRESETS))
 
     @classmethod

@@ -464,6 +464,27 @@ class ContextualPredictor:
         """
         return self._metrics(self._route_batch(routes))
 
+    def prediction_errors(self, routes: Sequence[Route]) -> tuple[np.ndarray, np.ndarray]:
+        """
+        What the predictor expects at every step of routes it follows (teacher-forced), against what happened.
+
+        :param routes: Routes for this predictor's agents and observations.
+        :return: ``predicted_change`` and ``real_change`` (``next_obs - obs``), each
+            ``float32[n_steps, n_agents, obs_dim]`` over the routes' real steps.
+        """
+        batch = self._route_batch(routes)
+        with th.no_grad():
+            _, delta = self.network.unroll(batch.obs, batch.agent_ids)
+        n_routes, steps = len(routes), batch.mask.shape[1]
+
+        def steps_first(tensor: th.Tensor) -> np.ndarray:
+            # [routes * agents, time, obs] -> [routes, time, agents, obs], then the real steps only.
+            array = tensor.reshape(n_routes, self.n_agents, steps, self.obs_dim).permute(0, 2, 1, 3).cpu().numpy()
+            real = batch.mask.reshape(n_routes, self.n_agents, steps)[:, 0].cpu().numpy() > 0
+            return array[real]
+
+        return steps_first(delta), steps_first(batch.obs_change)
+
     def _metrics(self, batch: _RouteBatch) -> dict[str, float]:
         with th.no_grad():
             return {name: float(value) for name, value in self._losses(batch).items()}

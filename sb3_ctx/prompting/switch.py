@@ -34,6 +34,44 @@ class SwitchFunction:
         self.steps = np.zeros(self.n_envs, dtype=np.int64)
         # Distance measured at each env's last update (NaN before the first one), for logging.
         self.last_distance = np.full(self.n_envs, np.nan, dtype=np.float64)
+        # The calibrated distance's per-feature scale and threshold (switch_distance="calibrated").
+        self.feature_scale: np.ndarray | None = None
+        self.calibrated_threshold: float | None = None
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether this switch judges the calibrated distance (and has been calibrated)."""
+        return self.config.switch_distance == "calibrated" and self.feature_scale is not None
+
+    def calibrate(self, feature_scale: np.ndarray, threshold: float) -> None:
+        """
+        Set what the calibrated distance (``switch_distance="calibrated"``, ours) scales by and tolerates.
+
+        :param feature_scale: ``[obs_dim]`` positive per-feature scales (how much each feature moves per step).
+        :param threshold: The largest scaled error that keeps the predictor in control.
+        """
+        scale = np.asarray(feature_scale, dtype=np.float64)
+        if scale.ndim != 1 or not np.all(scale > 0) or not np.isfinite(threshold) or threshold < 0:
+            raise ValueError(
+                f"SwitchFunction.calibrate needs positive scales [obs_dim] and a threshold >= 0, got {scale!r}, "
+                f"{threshold!r}"
+            )
+        self.feature_scale, self.calibrated_threshold = scale, float(threshold)
+
+    @staticmethod
+    def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndarray, reduction: str) -> np.ndarray:
+        """
+        The calibrated distance: RMS over features of ``(predicted - real) / feature_scale``, reduced over agents.
+
+        :param predicted: ``[..., n_agents, obs_dim]`` predicted observations.
+        :param real: Real observations of the same shape.
+        :param feature_scale: ``[obs_dim]`` positive scales.
+        :param reduction: ``"max"`` or ``"mean"`` over agents.
+        :return: ``[...]`` errors.
+        """
+        scaled = (np.asarray(predicted, dtype=np.float64) - np.asarray(real, dtype=np.float64)) / feature_scale
+        per_agent = np.sqrt(np.mean(scaled**2, axis=-1))
+        return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
 
     @property
     def prompted_steps(self) -> np.ndarray:
@@ -123,10 +161,16 @@ class SwitchFunction:
                 f"SwitchFunction.update needs observations of shape [n_envs={self.n_envs}, n_agents, obs_dim], "
                 f"got {predicted.shape}"
             )
-        distance = self.distance(predicted, real, self.config.switch_agent_reduction)
-        self.last_distance = distance
+        reduction = self.config.switch_agent_reduction
         next_step = self.steps + 1
-        failed = self.in_control & (distance > self.threshold(next_step))
+        if self.calibrated:
+            distance = self.scaled_error(predicted, real, self.feature_scale, reduction)
+            threshold: float | np.ndarray = self.calibrated_threshold  # type: ignore[assignment]
+        else:
+            distance = self.distance(predicted, real, reduction)
+            threshold = self.threshold(next_step)
+        self.last_distance = distance
+        failed = self.in_control & (distance > threshold)
         self.in_control[failed] = False
         self.relay_step[failed] = next_step[failed]
         self.steps = next_step

@@ -59,3 +59,11 @@ ablations:
     seeds: [0, 1, 2]
     param: prompt_config.prompt_style
     values: [prefix, explore]
+  switch_distance:
+    title: H3 calibrated switch, scaled prediction error against its 0.9 quantile on held-out routes (ours)
+    algo: qmix
+    prompt: tree
+    task: spread-3
+    seeds: [0, 1, 2]
+    param: prompt_config.switch_distance
+    values: [cosine, calibrated]
