@@ -115,9 +115,19 @@ class BatchedWorld:
         # 1 at a row's own column (where the distance is 0), added to the distances so that 0 / 0 is not
         # computed there (the force is 0 anyway: delta is 0); adding 0 elsewhere changes nothing.
         self._own = (colliders[:, None] == rows[None, :]).astype(np.float64)
+        # The penetration is symmetric: computed once per unordered pair of colliders (at least one of them
+        # movable; the rows are the first colliders), as mpe2 does, then written to both of its entries.
+        first, second = np.triu_indices(n_cols, 1)
+        first, second = first[first < n_rows], second[first < n_rows]
+        mirrored = second < n_rows
+        self._pairs = (second, first)  # entry (column ``second``, row ``first``)
+        self._mirrors = (first[mirrored], second[mirrored])
+        self._mirrored = mirrored
+        self._pair_dist_min = self._dist_min[second, first]
         self._delta = np.empty((DIM_P, n_envs, n_cols, n_rows))
         self._dist = np.empty((n_envs, n_cols, n_rows))
         self._work = np.empty((n_envs, n_cols, n_rows))
+        self._penetration = np.zeros((n_envs, n_cols, n_rows))  # stays 0 in a row's own column
         # Slot 0: the action force; then each collider's contact force, in mpe2's order of addition.
         self._forces = np.zeros((DIM_P, n_envs, 1 + n_cols, n_rows))
 
@@ -143,6 +153,7 @@ class BatchedWorld:
         :return: The total force on each movable entity, ``[n_envs, n_movable, 2]``.
         """
         pos, delta, dist, work, forces = self.pos, self._delta, self._dist, self._work, self._forces
+        penetration = self._penetration
         rows, cols = self._rows, self._cols
         for axis in range(DIM_P):  # delta[:, b, j, r] = pos[b, row r] - pos[b, collider j]
             np.subtract(pos[:, None, rows, axis], pos[:, cols, None, axis], out=delta[axis])
@@ -151,14 +162,16 @@ class BatchedWorld:
         dist += work
         np.sqrt(dist, out=dist)
         dist += self._own
-        np.subtract(self._dist_min, dist, out=work)  # exactly mpe2's -(dist - dist_min)
-        work /= CONTACT_MARGIN
-        np.logaddexp(0.0, work, out=work)
-        work *= CONTACT_MARGIN  # the penetration
+        pair = self._pair_dist_min - dist[:, self._pairs[0], self._pairs[1]]  # exactly mpe2's -(dist - dist_min)
+        pair /= CONTACT_MARGIN
+        np.logaddexp(0.0, pair, out=pair)
+        pair *= CONTACT_MARGIN
+        penetration[:, self._pairs[0], self._pairs[1]] = pair
+        penetration[:, self._mirrors[0], self._mirrors[1]] = pair[:, self._mirrored]
         contact = forces[:, :, 1:]
         np.multiply(CONTACT_FORCE, delta, out=contact)
         contact /= dist
-        contact *= work  # 0 in a row's own column, where delta is 0
+        contact *= penetration
         forces[:, :, 0] = action_force[:, rows].transpose(2, 0, 1)
         total = action_force.copy()
         # A sequential sum over the slots (not numpy's pairwise one: the rows are the inner loop).
