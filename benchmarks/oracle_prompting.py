@@ -13,7 +13,8 @@ switch or what prompted data does to the value learner.
     python benchmarks/oracle_prompting.py --results results/prompting --seeds 0 1 2
 
 Writes ``<results>/oracle/source/`` (the trained plain run) and ``<results>/oracle/seed<k>/`` (run folders as
-``marl train`` writes them: config.yml, progress.csv, evaluations.npz), skipping what is already complete.
+``marl train`` writes them: config.yml, progress.csv, evaluations.npz; ``oracle/<variant>/seed<k>/`` with
+``--variant``), skipping what is already complete.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ def main() -> None:
     parser.add_argument("--route-episodes", type=int, default=400, help="greedy episodes that build the routes")
     parser.add_argument("--eval-freq", type=int, default=2500, help="the screen profile's evaluation schedule")
     parser.add_argument("--params", nargs="*", default=["prompt_config.preset:paper"], help="as marl train --params")
+    parser.add_argument("--variant", help="name of a variant: its runs go to oracle/<variant>/seed<k> (same source)")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     th.set_num_threads(1)
@@ -106,7 +108,7 @@ def main() -> None:
     # Never rebuilt from the buffer within the budget: the routes stay the oracle's (plus inserted episodes).
     params = [*args.params, f"prompt_config.rebuild_interval:{10 * args.budget}"]
     for seed in args.seeds:
-        seed_root = root / f"seed{seed}"
+        seed_root = (root / args.variant if args.variant else root) / f"seed{seed}"
         if run_folder(seed_root) is not None:
             print(f"oracle seed {seed}: complete, skipped")
             continue

@@ -47,10 +47,10 @@ from marl.run_folder import PROMPT_NONE, read_evaluations, read_progress, read_r
 PROMPTED_RETURN = "prompt/prompted_return"
 
 
-def oracle_runs(results: Path) -> list[RunData]:
-    """:return: The complete oracle runs under ``<results>/oracle/seed*`` as report runs (no plan entry)."""
+def oracle_runs(results: Path, variant: str = "") -> list[RunData]:
+    """:return: The complete oracle runs under ``<results>/oracle/[<variant>/]seed*`` as report runs (no plan)."""
     runs = []
-    for folder in sorted(results.glob("oracle/seed*/*/*/model.zip")):
+    for folder in sorted((results / "oracle" / variant).glob("seed*/*/*/model.zip")):
         folder = folder.parent
         evaluations = read_evaluations(folder)
         if evaluations is None:
@@ -116,6 +116,10 @@ def hypothesis_rows(report: Report, results: Path) -> tuple[list[dict[str, Any]]
     oracle = oracle_runs(results)
     if oracle:
         rows.append(row_of("oracle tree (routes of a trained plain QMIX)", oracle, report, target, steps))
+    for variant in sorted(p.name for p in (results / "oracle").glob("*") if p.is_dir() and p.name != "source"):
+        runs = oracle_runs(results, variant) if not variant.startswith("seed") else []
+        if runs:
+            rows.append(row_of(f"oracle tree, {variant}", runs, report, target, steps))
     return rows, target, task, algo
 
 

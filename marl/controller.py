@@ -137,6 +137,7 @@ class MultiAgentController:
         epsilon: float,
         rng: np.random.Generator,
         exploration_actions: np.ndarray | None = None,
+        greedy_actions: np.ndarray | None = None,
     ) -> np.ndarray:
         """
         Epsilon-greedy per agent: a uniformly random action with probability ``epsilon``, else the greedy one.
@@ -147,9 +148,13 @@ class MultiAgentController:
         :param exploration_actions: Optional ``[n_envs, n_agents]`` actions that an exploring agent takes instead
             of the uniform one where they are ``>= 0`` (the predictor's, ``prompt_style="explore"``); the same
             random numbers are drawn either way.
+        :param greedy_actions: Optional ``[n_envs, n_agents]`` actions that replace the greedy one where they are
+            ``>= 0`` (the predictor's, ``prompt_style="greedy"``); exploration still applies on top.
         :return: Actions ``[n_envs, n_agents]`` (int64).
         """
         actions = q_values.argmax(axis=-1)
+        if greedy_actions is not None:
+            actions = np.where(greedy_actions >= 0, greedy_actions, actions)
         if epsilon > 0.0:
             # One draw serves both the explore coin and the random action.
             coin, pick = rng.random((2, *actions.shape))

@@ -37,7 +37,7 @@ class Task(Protocol):
 class Prompter(Protocol):
     """The seam for contextual prompting (see :class:`sb3_ctx.prompting.prompter.ContextualPrompter`)."""
 
-    guides_exploration: bool
+    prompt_style: str
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -161,14 +161,15 @@ class ParallelRunner:
         q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
         if self.prompter is None:
             actions = self.controller.select_actions(q_values, epsilon, rng)
-        elif self.prompter.guides_exploration:
-            prompted, in_control = self.prompter.act(self.obs)
-            guide = np.where(in_control[:, None], prompted, -1)
-            actions = self.controller.select_actions(q_values, epsilon, rng, exploration_actions=guide)
-        else:
+        elif self.prompter.prompt_style == "prefix":
             actions = self.controller.select_actions(q_values, epsilon, rng)
             prompted, in_control = self.prompter.act(self.obs)
             actions[in_control] = prompted[in_control]
+        else:
+            prompted, in_control = self.prompter.act(self.obs)
+            guide = np.where(in_control[:, None], prompted, -1)
+            role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
+            actions = self.controller.select_actions(q_values, epsilon, rng, **{role: guide})
         n_envs = self.num_envs
         rewards = np.zeros(n_envs, dtype=np.float32)
         dones = np.zeros(n_envs, dtype=bool)

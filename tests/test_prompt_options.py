@@ -88,7 +88,7 @@ def test_prompt_share_draws_nothing_from_the_route_stream():
 def test_collaborative_controller_is_the_paper_prefix_for_every_episode():
     evaluation = active_prompter(4, prompt_share=0.1, prompt_style="explore").for_evaluation(4)
     evaluation.episode_start()
-    assert evaluation.in_control().all() and not evaluation.guides_exploration
+    assert evaluation.in_control().all() and evaluation.prompt_style == "prefix"
 
 
 # ---- exploration style ------------------------------------------------------------------------------
@@ -107,6 +107,21 @@ def test_exploring_agents_take_the_guide_action_and_greedy_ones_do_not():
     np.testing.assert_array_equal(guided[:200], plain[:200])  # the same random numbers either way
     assert (guided[200:][explored] == 1).all()
     assert (controller.select_actions(q, 0.0, np.random.default_rng(0), exploration_actions=guide) == 4).all()
+
+
+def test_greedy_style_replaces_the_greedy_action_and_keeps_exploring():
+    controller = MultiAgentController(3, 4, 5)
+    q = np.zeros((400, 3, 5))
+    q[..., 4] = 1.0
+    guide = np.full((400, 3), 1)
+    guide[:200] = -1
+    assert (controller.select_actions(q, 0.0, np.random.default_rng(0), greedy_actions=guide)[200:] == 1).all()
+    plain = controller.select_actions(q, 0.5, np.random.default_rng(0))
+    guided = controller.select_actions(q, 0.5, np.random.default_rng(0), greedy_actions=guide)
+    np.testing.assert_array_equal(guided[:200], plain[:200])
+    explored = np.random.default_rng(0).random((2, 400, 3))[0][200:] < 0.5  # the controller's coin draws
+    np.testing.assert_array_equal(guided[200:][explored], plain[200:][explored])
+    assert (guided[200:][~explored] == 1).all()
 
 
 def test_prompted_drqn_explore_style_keeps_greedy_actions():

@@ -259,13 +259,27 @@ class DRQN(OffPolicyAlgorithm):
             random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
         return np.where(random_rows, random_actions, actions)
 
-    def _epsilon_greedy(self, learning_starts: int, exploration_actions: np.ndarray | None = None) -> np.ndarray:
-        """Epsilon-greedy actions of the training envs; the recurrent state advances even for random actions."""
+    def _epsilon_greedy(
+        self,
+        learning_starts: int,
+        exploration_actions: np.ndarray | None = None,
+        greedy_actions: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """
+        Epsilon-greedy actions of the training envs; the recurrent state advances even for random actions.
+
+        :param learning_starts: Steps of pure random actions (epsilon = 1) before learning starts.
+        :param exploration_actions: See :meth:`_explore`.
+        :param greedy_actions: Optional actions that replace the greedy one where they are ``>= 0``
+            (PromptedDRQN's ``prompt_style="greedy"``); exploration still applies on top.
+        """
         greedy, self._rollout_state = self.policy.predict(
             self._last_obs,  # type: ignore[arg-type]
             self._rollout_state,
             self._last_episode_starts,
         )
+        if greedy_actions is not None:
+            greedy = np.where(greedy_actions >= 0, greedy_actions, greedy)
         epsilon = 1.0 if self.num_timesteps < learning_starts else self.exploration_rate
         return self._explore(greedy, epsilon, exploration_actions)
 

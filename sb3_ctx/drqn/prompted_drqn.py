@@ -89,7 +89,8 @@ class PromptedDRQN(DRQN):
     ) -> tuple[np.ndarray, np.ndarray]:
         """
         The predictor's action where it is in control, DRQN's epsilon-greedy action elsewhere (with
-        ``prompt_style="explore"``: the predictor's action replaces only the random action of exploring envs).
+        ``prompt_style="explore"`` the predictor's action replaces only the random action of exploring envs,
+        with ``"greedy"`` only the greedy one).
 
         The utility network's recurrent state advances in every env, so it can take over mid-episode.
         """
@@ -97,9 +98,11 @@ class PromptedDRQN(DRQN):
         starts = np.asarray(self._last_episode_starts, dtype=bool)
         if starts.any():
             self.prompter.episode_start(starts)
-        if self.prompter.guides_exploration:
+        if self.prompter.prompt_style != "prefix":
             prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
-            actions = self._epsilon_greedy(learning_starts, np.where(in_control, prompted[:, 0], -1))
+            guide = np.where(in_control, prompted[:, 0], -1)
+            role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
+            actions = self._epsilon_greedy(learning_starts, **{role: guide})
             return actions, actions
         actions, _ = super()._sample_action(learning_starts, action_noise, n_envs)
         prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]

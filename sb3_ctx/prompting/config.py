@@ -12,7 +12,7 @@ PROMPT_MODES: tuple[str, ...] = ("tree", "pool")
 PREDICTOR_BACKBONES: tuple[str, ...] = ("gru", "transformer")
 ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
 SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
-PROMPT_STYLES: tuple[str, ...] = ("prefix", "explore")
+PROMPT_STYLES: tuple[str, ...] = ("prefix", "explore", "greedy")
 ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
 SWITCH_DISTANCES: tuple[str, ...] = ("cosine", "calibrated")
 
@@ -57,10 +57,12 @@ class PromptConfig:
     :param gamma: Discount of the tree's values and of the trajectories' returns.
     :param prompt_share: Share of the training episodes that start under the predictor (ours; the paper
         prompts every episode, 1.0). The others are played by the epsilon-greedy learner alone.
-    :param prompt_style: ``"prefix"`` (the paper's): the predictor chooses every agent's action until the
-        switch fires; ``"explore"`` (ours): until the switch fires, the predictor's action replaces the
+    :param prompt_style: How the predictor's actions enter a prompted episode until the switch fires.
+        ``"prefix"`` (the paper's): they are every agent's actions. Ours: ``"explore"``: they replace the
         uniformly random action of the agents that explore on this step, so the greedy utility actions are
-        still executed (and corrected) and the prompt fades out as epsilon anneals.
+        still executed (and corrected) and the prompt fades out as epsilon anneals; ``"greedy"``: they
+        replace the utility's greedy action and epsilon-greedy exploration still applies on top, so the
+        states the predictor leads to are visited with every action, as the plain learner visits its own.
     :param route_ranking: How the episodes that build the tree or pool are ranked: ``"return"`` (the
         paper's: top discounted return) or ``"advantage"`` (ours: return minus the mean return of the episodes
         whose start state falls in the same k-means cluster, so lucky start states stop dominating).
@@ -197,7 +199,9 @@ class PromptConfig:
 #: (docs/prompting.md).
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "ours": {},
+    # The screen's least harmful variant (docs/prompting.md): the predictor stands in for the greedy action and
+    # epsilon-greedy exploration stays on top; no variant of the screen was faster than the plain learner.
+    "ours": {"prompt_style": "greedy"},
 }
 #: The preset :meth:`PromptConfig.from_dict` applies when a mapping names none.
 DEFAULT_PRESET = "paper"

@@ -109,10 +109,10 @@ class ContextualPrompter:
         self.last_fit_metrics: dict[str, float] = {}
 
     @property
-    def guides_exploration(self) -> bool:
-        """Whether the predictor's actions replace the random actions of exploring agents (``prompt_style``
-        ``"explore"``) instead of every agent's action (``"prefix"``)."""
-        return self.config.prompt_style == "explore"
+    def prompt_style(self) -> str:
+        """``"prefix"``, ``"explore"`` or ``"greedy"``: how the learner combines the predictor's actions with its
+        own (see :class:`PromptConfig`)."""
+        return self.config.prompt_style
 
     @property
     def active(self) -> bool:

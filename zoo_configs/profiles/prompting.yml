@@ -52,13 +52,13 @@ ablations:
     param: prompt_config.prompt_share
     values: [1.0, 0.5, 0.25]
   prompt_style:
-    title: H4b the predictor guides exploration instead of taking over the prefix (ours)
+    title: H4b the predictor guides exploration (explore) or stands in for the greedy action (greedy), ours
     algo: qmix
     prompt: tree
     task: spread-3
     seeds: [0, 1, 2]
     param: prompt_config.prompt_style
-    values: [prefix, explore]
+    values: [prefix, explore, greedy]
   switch_distance:
     title: H3 calibrated switch, scaled prediction error against its 0.9 quantile on held-out routes (ours)
     algo: qmix
