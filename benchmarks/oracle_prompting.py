@@ -30,7 +30,7 @@ import torch as th
 from marl.algorithms import MultiAgentAlgorithm
 from marl.cli import build_parser, make_model, resolve_run_config, run_training
 from marl.run_folder import FINAL_MODEL_FILE, create_run_folder, read_evaluations, write_run_config
-from sb3_ctx.prompting.trajectory import Trajectory
+from sb3_ctx.prompting.trajectory import Route, Trajectory
 
 # Route episodes are played on seeds no training or evaluation run uses.
 ROUTE_SEED = 500_000
@@ -52,19 +52,25 @@ def run_folder(root: Path) -> Path | None:
     return done[0] if done else None
 
 
-def greedy_episodes(model_path: Path, n_episodes: int) -> list[Trajectory]:
-    """:return: ``n_episodes`` greedy episodes of a trained multi-agent model, on the route seeds."""
+def greedy_episodes(model_path: Path, n_episodes: int, seed: int = ROUTE_SEED) -> list[Trajectory]:
+    """:return: ``n_episodes`` greedy episodes of a trained multi-agent model, env seeds from ``seed`` on."""
     model = MultiAgentAlgorithm.load(model_path)
-    return model.runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=ROUTE_SEED)
+    return model.runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=seed)
 
 
-def train(argv: list[str], routes: list[Trajectory] | None = None) -> Path:
-    """Run ``marl train`` in-process; with ``routes``, build the prompter's route source from them first."""
+def train(argv: list[str], routes: list[Trajectory] | None = None, pretrain_epochs: int = 0) -> Path:
+    """
+    Run ``marl train`` in-process; with ``routes``, build the prompter's route source from them first, and with
+    ``pretrain_epochs`` also fit the predictor on all of them (as whole-episode routes) before the first step.
+    """
     args = build_parser().parse_args(argv)
     config = resolve_run_config(args)
     model = make_model(config)
     if routes is not None:
         model.prompter.build(routes, routes)
+    if routes is not None and pretrain_epochs > 0:
+        model.prompter.predictor.fit([Route.from_trajectory(t) for t in routes], epochs=pretrain_epochs)
+        model.prompter.predictor_trained = True
     folder = create_run_folder(args.log_folder, config.algo, config.prompt, config.env)
     write_run_config(folder, config)
     if routes is not None:
@@ -89,6 +95,12 @@ def main() -> None:
     parser.add_argument("--route-episodes", type=int, default=400, help="greedy episodes that build the routes")
     parser.add_argument("--eval-freq", type=int, default=2500, help="the screen profile's evaluation schedule")
     parser.add_argument("--params", nargs="*", default=["prompt_config.preset:paper"], help="as marl train --params")
+    parser.add_argument(
+        "--pretrain-epochs",
+        type=int,
+        default=0,
+        help="fit the predictor on every route episode for this many epochs before learning (0: the run's own rounds)",
+    )
     parser.add_argument("--variant", help="name of a variant: its runs go to oracle/<variant>/seed<k> (same source)")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -113,7 +125,7 @@ def main() -> None:
             print(f"oracle seed {seed}: complete, skipped")
             continue
         argv = train_args(args.algo, args.task, args.prompt, seed, args.budget, seed_root, params, args.eval_freq)
-        folder = train(argv, routes)
+        folder = train(argv, routes, args.pretrain_epochs)
         print(f"oracle seed {seed}: {folder}, evaluations {read_evaluations(folder).results.mean(axis=1).round(1)}")
 
 

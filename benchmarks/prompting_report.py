@@ -45,6 +45,7 @@ from marl.plotting import RunCurve
 from marl.run_folder import PROMPT_NONE, read_evaluations, read_progress, read_run_config
 
 PROMPTED_RETURN = "prompt/prompted_return"
+HELD_OUT_FILE = "predictor_held_out.json"  # written by predictor_held_out.py
 
 
 def oracle_runs(results: Path, variant: str = "") -> list[RunData]:
@@ -71,6 +72,18 @@ def seed_steps(runs: Sequence[RunData], target: float) -> tuple[tuple[float, flo
     return mean_std(np.array(steps)), len(steps)
 
 
+def held_out_accuracy(runs: Sequence[RunData], results: Path) -> tuple[float, float] | None:
+    """:return: Mean ± std over the runs of their predictor's action accuracy on held-out good routes, if scored."""
+    path = results / HELD_OUT_FILE
+    scores = json.loads(path.read_text()) if path.is_file() else {}
+    values = []
+    for run in runs:
+        key = str(Path(run.eval_curve.folder).resolve().relative_to(results.resolve()))
+        if key in scores:
+            values.append(scores[key]["action_accuracy"])
+    return mean_std(np.array(values))
+
+
 def row_of(name: str, runs: Sequence[RunData], report: Report, target: float | None, steps: Sequence[int]) -> dict:
     """:return: The table's figures for one hypothesis."""
     curve = seed_curve([run.eval_curve for run in runs])
@@ -86,6 +99,8 @@ def row_of(name: str, runs: Sequence[RunData], report: Report, target: float | N
         "ratio": report.diagnostic(runs, PROMPT_RATIO, "mean"),
         "prompted_return": report.diagnostic(runs, PROMPTED_RETURN, "mean"),
         "train_return": report.diagnostic(runs, TRAIN_RETURN, "mean"),
+        "predictor_acc": report.diagnostic(runs, "prompt/predictor_acc", "final"),
+        "held_out_acc": held_out_accuracy(runs, report.results),
         "curve": None if curve is None else curve.to_dict(),
     }
 
@@ -128,6 +143,7 @@ def table(rows: Sequence[dict[str, Any]], steps: Sequence[int]) -> str:
     header = ["hypothesis", "seeds", "steps to threshold (seed mean)", "per seed (reached)"]
     header += [f"eval @ {format_steps(s)}" for s in steps]
     header += ["prompted-step ratio", "prompted-episode return", "training-episode return (all)"]
+    header += ["predictor acc (its routes)", "predictor acc (held-out good routes)"]
     lines = []
     for row in rows:
         cells = [row["name"], str(row["seeds"]), format_steps(row["steps_to_threshold"])]
@@ -135,6 +151,7 @@ def table(rows: Sequence[dict[str, Any]], steps: Sequence[int]) -> str:
         cells += [format_mean_std(row["returns"][int(s)], 1) for s in steps]
         cells += [format_mean_std(row["ratio"], 3), format_mean_std(row["prompted_return"], 1)]
         cells.append(format_mean_std(row["train_return"], 1))
+        cells += [format_mean_std(row["predictor_acc"], 3), format_mean_std(row["held_out_acc"], 3)]
         lines.append(cells)
     return markdown_table(header, lines)
 
