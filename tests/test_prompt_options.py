@@ -14,6 +14,7 @@ from sb3_ctx.drqn import PromptedDRQN
 from sb3_ctx.prompting.bridge import start_advantages, top_trajectories
 from sb3_ctx.prompting.config import DEFAULT_PRESET, PRESETS, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.switch import SwitchCalibration
 from sb3_ctx.prompting.trajectory import Trajectory
 
 # ---- presets ----------------------------------------------------------------------------------------
@@ -232,12 +233,12 @@ def test_calibrated_threshold_is_the_quantile_of_the_scaled_held_out_errors():
     scale = np.sqrt((real.astype(np.float64) ** 2).mean(axis=(0, 1))) + 1e-3
     errors = np.sqrt((((predicted - real) / scale) ** 2).mean(axis=-1)).max(axis=-1)
     assert threshold == pytest.approx(np.quantile(errors, 0.75))
-    assert prompter.switch.calibrated_threshold == threshold and "switch_threshold" in metrics
+    assert prompter.switch.calibration.threshold == threshold and "switch_threshold" in metrics
 
 
 def test_calibrated_switch_sees_a_small_mismatch_that_cosine_misses():
     prompter, _, _ = calibrated_prompter()
-    prompter.switch.calibrate(np.full(4, 0.01), threshold=2.0)
+    prompter.switch.calibration = SwitchCalibration(np.full(4, 0.01), threshold=2.0)
     real = np.ones((1, 2, 4))
     predicted = real.copy()
     predicted[0, 0, 0] += 0.1  # ten steps' worth of that feature's motion, a 0.1 % change of the vector
@@ -252,6 +253,7 @@ def test_calibration_travels_with_the_prompter_state_and_to_evaluation():
     prompter, _, _ = calibrated_prompter()
     restored = ContextualPrompter("pool", 2, 4, 3, 6, n_envs=1, config=prompter.config, seed=1)
     restored.load_state_dict(prompter.state_dict())
-    np.testing.assert_array_equal(restored.switch.feature_scale, prompter.switch.feature_scale)
-    evaluation = prompter.for_evaluation(3)
-    assert evaluation.switch.calibrated_threshold == prompter.switch.calibrated_threshold
+    np.testing.assert_array_equal(restored.switch.calibration.feature_scale, prompter.switch.calibration.feature_scale)
+    assert prompter.for_evaluation(3).switch.calibration is prompter.switch.calibration
+    with pytest.raises(ValueError, match="positive scales"):
+        SwitchCalibration(np.zeros(4), 1.0)

@@ -18,7 +18,7 @@ import torch as th
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.pool import TrajectoryPool
 from sb3_ctx.prompting.predictor import ContextualPredictor
-from sb3_ctx.prompting.switch import SwitchFunction
+from sb3_ctx.prompting.switch import SwitchCalibration, SwitchFunction
 from sb3_ctx.prompting.trajectory import Route, Trajectory
 from sb3_ctx.prompting.tree import InsertResult, TrajectoryTree
 
@@ -141,8 +141,7 @@ class ContextualPrompter:
             predictor=self.predictor,
         )
         prompter.predictor_trained = self.predictor_trained
-        if self.switch.feature_scale is not None:
-            prompter.switch.calibrate(self.switch.feature_scale, self.switch.calibrated_threshold)  # type: ignore[arg-type]
+        prompter.switch.calibration = self.switch.calibration
         return prompter
 
     # ---- acting -------------------------------------------------------------------------------------
@@ -238,9 +237,8 @@ class ContextualPrompter:
         predicted, real = self.predictor.prediction_errors(routes)
         scale = np.sqrt(np.mean(real.astype(np.float64) ** 2, axis=(0, 1))) + SCALE_FLOOR
         errors = SwitchFunction.scaled_error(predicted, real, scale, self.config.switch_agent_reduction)
-        threshold = float(np.quantile(errors, self.config.switch_quantile))
-        self.switch.calibrate(scale, threshold)
-        return threshold
+        self.switch.calibration = SwitchCalibration(scale, float(np.quantile(errors, self.config.switch_quantile)))
+        return self.switch.calibration.threshold
 
     def stats(self) -> dict[str, float]:
         """Sizes of the route source and the last predictor metrics."""
@@ -256,8 +254,11 @@ class ContextualPrompter:
             "predictor": self.predictor.state_dict(),
             "predictor_trained": self.predictor_trained,
             "switch_calibration": None
-            if self.switch.feature_scale is None
-            else {"feature_scale": self.switch.feature_scale.tolist(), "threshold": self.switch.calibrated_threshold},
+            if self.switch.calibration is None
+            else {
+                "feature_scale": self.switch.calibration.feature_scale.tolist(),
+                "threshold": self.switch.calibration.threshold,
+            },
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -278,4 +279,6 @@ class ContextualPrompter:
         self.predictor_trained = bool(state["predictor_trained"])
         calibration = state.get("switch_calibration")
         if calibration is not None:
-            self.switch.calibrate(np.asarray(calibration["feature_scale"]), calibration["threshold"])
+            self.switch.calibration = SwitchCalibration(
+                np.asarray(calibration["feature_scale"]), calibration["threshold"]
+            )

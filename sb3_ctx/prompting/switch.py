@@ -2,9 +2,34 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from sb3_ctx.prompting.config import SWITCH_REDUCTIONS, PromptConfig
+
+
+@dataclass(frozen=True)
+class SwitchCalibration:
+    """
+    What the calibrated distance (``switch_distance="calibrated"``, ours) scales by and tolerates.
+
+    :param feature_scale: ``[obs_dim]`` positive per-feature scales (how much each feature moves per step).
+    :param threshold: The largest scaled error that keeps the predictor in control.
+    """
+
+    feature_scale: np.ndarray
+    threshold: float
+
+    def __post_init__(self) -> None:
+        scale = np.asarray(self.feature_scale, dtype=np.float64)
+        if scale.ndim != 1 or not np.all(scale > 0) or not np.isfinite(self.threshold) or self.threshold < 0:
+            raise ValueError(
+                f"SwitchCalibration needs positive scales [obs_dim] and a threshold >= 0, got {scale!r}, "
+                f"{self.threshold!r}"
+            )
+        object.__setattr__(self, "feature_scale", scale)
+        object.__setattr__(self, "threshold", float(self.threshold))
 
 
 class SwitchFunction:
@@ -34,29 +59,8 @@ class SwitchFunction:
         self.steps = np.zeros(self.n_envs, dtype=np.int64)
         # Distance measured at each env's last update (NaN before the first one), for logging.
         self.last_distance = np.full(self.n_envs, np.nan, dtype=np.float64)
-        # The calibrated distance's per-feature scale and threshold (switch_distance="calibrated").
-        self.feature_scale: np.ndarray | None = None
-        self.calibrated_threshold: float | None = None
-
-    @property
-    def calibrated(self) -> bool:
-        """Whether this switch judges the calibrated distance (and has been calibrated)."""
-        return self.config.switch_distance == "calibrated" and self.feature_scale is not None
-
-    def calibrate(self, feature_scale: np.ndarray, threshold: float) -> None:
-        """
-        Set what the calibrated distance (``switch_distance="calibrated"``, ours) scales by and tolerates.
-
-        :param feature_scale: ``[obs_dim]`` positive per-feature scales (how much each feature moves per step).
-        :param threshold: The largest scaled error that keeps the predictor in control.
-        """
-        scale = np.asarray(feature_scale, dtype=np.float64)
-        if scale.ndim != 1 or not np.all(scale > 0) or not np.isfinite(threshold) or threshold < 0:
-            raise ValueError(
-                f"SwitchFunction.calibrate needs positive scales [obs_dim] and a threshold >= 0, got {scale!r}, "
-                f"{threshold!r}"
-            )
-        self.feature_scale, self.calibrated_threshold = scale, float(threshold)
+        # Set by the prompter's training rounds when switch_distance="calibrated".
+        self.calibration: SwitchCalibration | None = None
 
     @staticmethod
     def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndarray, reduction: str) -> np.ndarray:
@@ -163,9 +167,10 @@ class SwitchFunction:
             )
         reduction = self.config.switch_agent_reduction
         next_step = self.steps + 1
-        if self.calibrated:
-            distance = self.scaled_error(predicted, real, self.feature_scale, reduction)
-            threshold: float | np.ndarray = self.calibrated_threshold  # type: ignore[assignment]
+        threshold: float | np.ndarray
+        if self.config.switch_distance == "calibrated" and self.calibration is not None:
+            distance = self.scaled_error(predicted, real, self.calibration.feature_scale, reduction)
+            threshold = self.calibration.threshold
         else:
             distance = self.distance(predicted, real, reduction)
             threshold = self.threshold(next_step)
