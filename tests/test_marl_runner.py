@@ -69,6 +69,8 @@ def test_collect_episodes_plays_exactly_the_requested_number():
 class ScriptedPrompter:
     """Drives env 0 with action 4 for its first 3 steps of every episode; records every call."""
 
+    prompt_style = "prefix"  # its actions replace the controller's where it is in control
+
     def __init__(self, n_envs: int, n_agents: int) -> None:
         self.n_envs, self.n_agents = n_envs, n_agents
         self.steps = np.zeros(n_envs, dtype=int)
