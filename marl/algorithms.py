@@ -35,7 +35,7 @@ from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.common.files import with_default_suffix, write_atomically
-from sb3_ctx.envs import make_task
+from sb3_ctx.envs import make_vec_task
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 
@@ -200,10 +200,9 @@ class MultiAgentAlgorithm(ABC):
         if self.seed is not None:
             set_random_seed(self.seed)
         self._rng = np.random.default_rng(self.seed)
-        envs = [make_task(self.task_id) for _ in range(self.n_envs)]
-        first = envs[0]
-        self.n_agents, self.obs_dim, self.state_dim = first.n_agents, first.obs_dim, first.state_dim
-        self.n_actions, self.episode_limit = first.n_actions, first.episode_limit
+        envs = make_vec_task(self.task_id, self.n_envs, backend="mpe2")
+        self.n_agents, self.obs_dim, self.state_dim = envs.n_agents, envs.obs_dim, envs.state_dim
+        self.n_actions, self.episode_limit = envs.n_actions, envs.episode_limit
         self.controller = MultiAgentController(
             self.n_agents,
             self.obs_dim,

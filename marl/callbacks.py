@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EventCallback
 
-from marl.runner import ParallelRunner, Task
-from sb3_ctx.envs import make_task
+from marl.runner import ParallelRunner, Task, batch_tasks
+from sb3_ctx.envs import make_vec_task
+from sb3_ctx.envs.vector import VecMultiAgentTask
 
 #: Most eval envs stepped side by side; more episodes are played in rounds.
 MAX_EVAL_ENVS = 32
@@ -26,13 +27,16 @@ CONTROLLERS: tuple[str, ...] = ("utility", "collaborative")
 
 
 def make_eval_runner(
-    model: Any, env: str | Task | None = None, n_envs: int = 1, controller: str = "utility"
+    model: Any,
+    env: str | Task | VecMultiAgentTask | None = None,
+    n_envs: int = 1,
+    controller: str = "utility",
 ) -> ParallelRunner:
     """
     A runner over separate eval envs that acts with ``model``'s controller.
 
     :param model: A :class:`~marl.algorithms.MultiAgentAlgorithm`.
-    :param env: A task id (``n_envs`` envs are made), one env, or ``None`` for the model's own task.
+    :param env: A task id (``n_envs`` envs are made), one env, a vec task, or ``None`` for the model's own task.
     :param n_envs: Envs played side by side when ``env`` is a task id.
     :param controller: ``"utility"`` (never prompts) or ``"collaborative"`` (the model's trained
         predictor drives each episode until the switch fires).
@@ -40,9 +44,9 @@ def make_eval_runner(
     if controller not in CONTROLLERS:
         raise ValueError(f"Unknown controller {controller!r}; valid controllers are {list(CONTROLLERS)}")
     if env is None or isinstance(env, str):
-        envs = [make_task(model.task_id if env is None else env) for _ in range(n_envs)]
+        envs = make_vec_task(model.task_id if env is None else env, n_envs, backend="mpe2")
     else:
-        envs = [env]
+        envs = batch_tasks(env if isinstance(env, VecMultiAgentTask) else [env])
     if controller == "utility":
         return ParallelRunner(envs, model.controller)
     if model.prompter is None or not model.prompter.active:
@@ -50,7 +54,7 @@ def make_eval_runner(
         raise ValueError(
             f"The collaborative controller needs a trained predictor; this {type(model).__name__} model {state}"
         )
-    return ParallelRunner(envs, model.controller, prompter=model.prompter.for_evaluation(len(envs)))
+    return ParallelRunner(envs, model.controller, prompter=model.prompter.for_evaluation(envs.n_envs))
 
 
 def run_evaluation(
@@ -110,7 +114,7 @@ class MultiAgentEvalCallback(EventCallback):
 
     Every evaluation replays the same eval seeds, so successive evaluations differ only by the policy.
 
-    :param eval_env: Task id (default: the model's task) or one env to evaluate on.
+    :param eval_env: Task id (default: the model's task), one env or a vec task to evaluate on.
     :param callback_on_new_best: Triggered when the mean return beats the best so far.
     :param callback_after_eval: Triggered after every evaluation.
     :param n_eval_episodes: Episodes per evaluation.
@@ -124,7 +128,7 @@ class MultiAgentEvalCallback(EventCallback):
 
     def __init__(
         self,
-        eval_env: str | Task | None = None,
+        eval_env: str | Task | VecMultiAgentTask | None = None,
         callback_on_new_best: BaseCallback | None = None,
         callback_after_eval: BaseCallback | None = None,
         n_eval_episodes: int = 20,

@@ -2,14 +2,18 @@
 The runner: plays ``n_envs`` episodes side by side in one process, with one batched controller forward
 per step, and hands back every finished episode as a :class:`Trajectory`.
 
-Envs that finish are reset on the spot (SB3's ``VecEnv`` convention), so every step advances all
-``n_envs`` envs. A :class:`~sb3_ctx.prompting.prompter.ContextualPrompter` may choose the joint
-actions of the envs where it is in control; the controller still steps its recurrent state everywhere,
-so it can take over mid-episode (the relay).
+The envs are one :class:`~sb3_ctx.envs.vector.VecMultiAgentTask` (``make_vec_task``, either backend),
+stepped as arrays: one call per step for every env. Envs that finish reset themselves on the spot (SB3's
+``VecEnv`` convention), so every step advances all ``n_envs`` envs; the episodes in progress are recorded
+into preallocated ``[n_envs, ...]`` arrays with one write per step. A
+:class:`~sb3_ctx.prompting.prompter.ContextualPrompter` may choose the joint actions of the envs where it
+is in control; the controller still steps its recurrent state everywhere, so it can take over mid-episode
+(the relay).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -17,11 +21,12 @@ import numpy as np
 import torch as th
 
 from marl.controller import MultiAgentController
+from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask
 from sb3_ctx.prompting.trajectory import Trajectory
 
 
 class Task(Protocol):
-    """What the runner needs of an env made by :func:`sb3_ctx.envs.make_task`."""
+    """One env as :func:`sb3_ctx.envs.make_task` makes it (a list of them is batched by :class:`ParallelRunner`)."""
 
     n_agents: int
     obs_dim: int
@@ -53,7 +58,8 @@ class StepResult:
 
     :param rewards: Team rewards ``[n_envs]``.
     :param dones: ``[n_envs]`` booleans, True where an episode ended (and the env was reset).
-    :param infos: The envs' info dicts.
+    :param infos: The envs' info dicts (with ``terminal_observation`` and ``terminal_state`` where an
+        episode ended, as the vec task gives them).
     :param finished: The episodes that ended at this step, in env order.
     """
 
@@ -63,72 +69,103 @@ class StepResult:
     finished: list[Trajectory]
 
 
-class _EpisodeRecorder:
-    """Preallocated arrays for the episode in progress in one env."""
+class EpisodeRecorder:
+    """
+    The episodes in progress in every env of a batch, as preallocated arrays ``[n_envs, time, ...]``.
 
-    def __init__(self, task: Task) -> None:
-        limit = task.episode_limit
-        self.obs = np.zeros((limit + 1, task.n_agents, task.obs_dim), dtype=np.float32)
-        self.state = np.zeros((limit + 1, task.state_dim), dtype=np.float32)
-        self.actions = np.zeros((limit, task.n_agents), dtype=np.int64)
-        self.rewards = np.zeros(limit, dtype=np.float32)
-        self.steps = 0
+    :param n_envs: Envs.
+    :param n_agents: Agents per env.
+    :param obs_dim: Size of one agent's observation.
+    :param state_dim: Size of the global state.
+    :param episode_limit: Longest episode, in transitions.
+    """
 
-    def start(self, obs: np.ndarray, state: np.ndarray) -> None:
-        self.obs[0], self.state[0], self.steps = obs, state, 0
+    def __init__(self, n_envs: int, n_agents: int, obs_dim: int, state_dim: int, episode_limit: int) -> None:
+        self.obs = np.zeros((n_envs, episode_limit + 1, n_agents, obs_dim), dtype=np.float32)
+        self.state = np.zeros((n_envs, episode_limit + 1, state_dim), dtype=np.float32)
+        self.actions = np.zeros((n_envs, episode_limit, n_agents), dtype=np.int64)
+        self.rewards = np.zeros((n_envs, episode_limit), dtype=np.float32)
+        self.steps = np.zeros(n_envs, dtype=np.int64)
+        self._envs = np.arange(n_envs)
 
-    def record(self, actions: np.ndarray, reward: float, obs: np.ndarray, state: np.ndarray) -> None:
-        t = self.steps
-        self.actions[t], self.rewards[t] = actions, reward
-        self.obs[t + 1], self.state[t + 1] = obs, state
-        self.steps = t + 1
+    def start(self, envs: np.ndarray, obs: np.ndarray, state: np.ndarray) -> None:
+        """
+        New episodes begin in ``envs``.
 
-    def trajectory(self, terminated: bool) -> Trajectory:
-        t = self.steps
+        :param envs: Env indices (or a boolean mask).
+        :param obs: Their first observations ``[len(envs), n_agents, obs_dim]``.
+        :param state: Their first states ``[len(envs), state_dim]``.
+        """
+        self.obs[envs, 0], self.state[envs, 0], self.steps[envs] = obs, state, 0
+
+    def record(self, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, next_state: np.ndarray) -> None:
+        """One transition in every env (``next_*``: what follows the actions, before any reset)."""
+        envs, t = self._envs, self.steps
+        self.actions[envs, t], self.rewards[envs, t] = actions, rewards
+        self.obs[envs, t + 1], self.state[envs, t + 1] = next_obs, next_state
+        self.steps += 1
+
+    def trajectory(self, env: int, terminated: bool) -> Trajectory:
+        """:return: A copy of the episode recorded so far in ``env``."""
+        t = int(self.steps[env])
         return Trajectory(
-            obs=self.obs[: t + 1].copy(),
-            state=self.state[: t + 1].copy(),
-            actions=self.actions[:t].copy(),
-            rewards=self.rewards[:t].copy(),
+            obs=self.obs[env, : t + 1].copy(),
+            state=self.state[env, : t + 1].copy(),
+            actions=self.actions[env, :t].copy(),
+            rewards=self.rewards[env, :t].copy(),
             terminated=terminated,
         )
 
 
+def batch_tasks(envs: VecMultiAgentTask | Sequence[Task]) -> VecMultiAgentTask:
+    """
+    :param envs: A vec task (``make_vec_task``), or a list of ``make_task`` envs of one task, stepped in a loop
+        (:meth:`~sb3_ctx.envs.vector.Mpe2VecTask.from_tasks`).
+    :return: The vec task.
+    :raises ValueError: An empty list, or envs of different shapes.
+    """
+    if isinstance(envs, VecMultiAgentTask):
+        return envs
+    envs = list(envs)
+    if not envs:
+        raise ValueError("ParallelRunner needs at least one env")
+    return Mpe2VecTask.from_tasks(envs)
+
+
 class ParallelRunner:
     """
-    Steps a list of envs in lockstep with one controller.
+    Steps a batch of envs in lockstep with one controller.
 
-    :param envs: Envs of one task (same shapes), e.g. ``[make_task("spread-3") for _ in range(8)]``.
+    :param envs: A vec task, e.g. ``make_vec_task("spread-3", 8)``, or a list of envs of one task (same
+        shapes), e.g. ``[make_task("spread-3") for _ in range(8)]``.
     :param controller: Chooses the actions (epsilon-greedy over the shared agent network).
     :param prompter: Optional contextual prompter that drives the envs where it is in control.
     """
 
-    def __init__(self, envs: list[Task], controller: MultiAgentController, prompter: Prompter | None = None) -> None:
-        if not envs:
-            raise ValueError("ParallelRunner needs at least one env")
-        first = envs[0]
-        shape = (first.n_agents, first.obs_dim, first.state_dim, first.n_actions, first.episode_limit)
-        for env in envs[1:]:
-            if (env.n_agents, env.obs_dim, env.state_dim, env.n_actions, env.episode_limit) != shape:
-                raise ValueError(
-                    "ParallelRunner envs must share n_agents, obs_dim, state_dim, n_actions and episode_limit"
-                )
-        if (controller.n_agents, controller.obs_dim, controller.n_actions) != (shape[0], shape[1], shape[3]):
+    def __init__(
+        self,
+        envs: VecMultiAgentTask | Sequence[Task],
+        controller: MultiAgentController,
+        prompter: Prompter | None = None,
+    ) -> None:
+        vec = batch_tasks(envs)
+        shape = (vec.n_agents, vec.obs_dim, vec.n_actions)
+        if (controller.n_agents, controller.obs_dim, controller.n_actions) != shape:
             raise ValueError("The controller's n_agents, obs_dim and n_actions do not match the envs'")
-        self.envs = envs
+        self.envs = vec
         self.controller = controller
         self.prompter = prompter
-        self.n_agents, self.obs_dim = first.n_agents, first.obs_dim
-        self.obs = np.zeros((len(envs), first.n_agents, first.obs_dim), dtype=np.float32)
-        self.hidden = controller.initial_hidden(len(envs))
-        self.last_actions = np.full((len(envs), first.n_agents), -1, dtype=np.int64)
-        self._recorders = [_EpisodeRecorder(env) for env in envs]
+        self.n_agents, self.obs_dim = vec.n_agents, vec.obs_dim
+        self.obs = np.zeros((vec.n_envs, vec.n_agents, vec.obs_dim), dtype=np.float32)
+        self.hidden = controller.initial_hidden(vec.n_envs)
+        self.last_actions = np.full((vec.n_envs, vec.n_agents), -1, dtype=np.int64)
+        self._recorder = EpisodeRecorder(vec.n_envs, vec.n_agents, vec.obs_dim, vec.state_dim, vec.episode_limit)
         self.needs_reset = True
 
     @property
     def num_envs(self) -> int:
         """Envs stepped side by side (what SB3 callbacks read from ``model.get_env()``)."""
-        return len(self.envs)
+        return self.envs.n_envs
 
     def reset(self, seed: int | None = None) -> None:
         """
@@ -136,64 +173,63 @@ class ParallelRunner:
 
         :param seed: Env ``i`` is reset with ``seed + i``; ``None`` continues each env's generator.
         """
-        for i in range(self.num_envs):
-            self._start_episode(i, None if seed is None else seed + i)
+        obs, state, _ = self.envs.reset(seed=seed)
+        self.obs[:] = obs
+        self._recorder.start(np.arange(self.num_envs), obs, state)
         self.hidden = self.controller.initial_hidden(self.num_envs)
         self.last_actions[:] = -1
         if self.prompter is not None:
             self.prompter.episode_start(np.ones(self.num_envs, dtype=bool))
         self.needs_reset = False
 
-    def _start_episode(self, index: int, seed: int | None) -> None:
-        obs, state, _ = self.envs[index].reset(seed=seed)
-        self.obs[index] = obs
-        self._recorders[index].start(obs, state)
+    def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+        q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
+        if self.prompter is None:
+            return self.controller.select_actions(q_values, epsilon, rng)
+        if self.prompter.prompt_style == "prefix":
+            actions = self.controller.select_actions(q_values, epsilon, rng)
+            prompted, in_control = self.prompter.act(self.obs)
+            actions[in_control] = prompted[in_control]
+            return actions
+        prompted, in_control = self.prompter.act(self.obs)
+        guide = np.where(in_control[:, None], prompted, -1)
+        role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
+        return self.controller.select_actions(q_values, epsilon, rng, **{role: guide})
 
     def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
         """
-        Choose and apply one joint action in every env; reset the envs whose episode ended.
+        Choose and apply one joint action in every env; the envs whose episode ended reset themselves.
 
         :param epsilon: Exploration rate of the controller (0 for greedy).
         :param rng: Source of the exploration noise.
         """
         if self.needs_reset:
             self.reset()
-        q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
-        if self.prompter is None:
-            actions = self.controller.select_actions(q_values, epsilon, rng)
-        elif self.prompter.prompt_style == "prefix":
-            actions = self.controller.select_actions(q_values, epsilon, rng)
-            prompted, in_control = self.prompter.act(self.obs)
-            actions[in_control] = prompted[in_control]
-        else:
-            prompted, in_control = self.prompter.act(self.obs)
-            guide = np.where(in_control[:, None], prompted, -1)
-            role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
-            actions = self.controller.select_actions(q_values, epsilon, rng, **{role: guide})
-        n_envs = self.num_envs
-        rewards = np.zeros(n_envs, dtype=np.float32)
-        dones = np.zeros(n_envs, dtype=bool)
-        terminal = np.zeros(n_envs, dtype=bool)
-        infos: list[dict[str, Any]] = []
-        for i, env in enumerate(self.envs):
-            obs, state, reward, terminated, truncated, info = env.step(actions[i])
-            self.obs[i] = obs
-            self._recorders[i].record(actions[i], reward, obs, state)
-            rewards[i], dones[i], terminal[i] = reward, terminated or truncated, terminated
-            infos.append(info)
+        actions = self._choose_actions(epsilon, rng)
+        obs, state, rewards, terminated, truncated, infos = self.envs.step(actions)
+        dones = terminated | truncated
+        done_envs = np.flatnonzero(dones)
+        # What followed the actions: the new episodes' first observations, except where an episode ended.
+        next_obs, next_state = obs, state
+        if len(done_envs):
+            next_obs, next_state = obs.copy(), state.copy()
+            for env in done_envs.tolist():
+                next_obs[env] = infos[env]["terminal_observation"]
+                next_state[env] = infos[env]["terminal_state"]
+        self._recorder.record(actions, rewards, next_obs, next_state)
         self.last_actions[:] = actions
         if self.prompter is not None:
-            self.prompter.observe(self.obs)
+            self.prompter.observe(next_obs)
+        self.obs[:] = obs
         finished = []
-        if dones.any():
-            for i in np.flatnonzero(dones):
-                finished.append(self._recorders[i].trajectory(bool(terminal[i])))
-                self._start_episode(i, None)
-            self.hidden.view(n_envs, self.n_agents, -1)[th.from_numpy(dones)] = 0.0
+        if len(done_envs):
+            finished = [self._recorder.trajectory(env, bool(terminated[env])) for env in done_envs.tolist()]
+            self._recorder.start(done_envs, obs[done_envs], state[done_envs])
+            self.hidden.view(self.num_envs, self.n_agents, -1)[th.from_numpy(dones)] = 0.0
             self.last_actions[dones] = -1
             if self.prompter is not None:
                 self.prompter.episode_start(dones)
-        return StepResult(rewards=rewards, dones=dones, infos=infos, finished=finished)
+        return StepResult(rewards=rewards.astype(np.float32), dones=dones, infos=infos, finished=finished)
 
     def collect_episodes(
         self, n_episodes: int, epsilon: float, rng: np.random.Generator, seed: int | None = None
@@ -223,3 +259,7 @@ class ParallelRunner:
                 played[i] += 1
         self.needs_reset = True
         return episodes
+
+    def close(self) -> None:
+        """Close the envs."""
+        self.envs.close()

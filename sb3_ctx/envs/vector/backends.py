@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -94,16 +95,42 @@ class Mpe2VecTask(VecMultiAgentTask):
     """
 
     def __init__(self, task_id: str, n_envs: int, **overrides: Any) -> None:
-        self.tasks: list[MultiAgentTask] = [make_task(task_id, **overrides) for _ in range(n_envs)]
-        first = self.tasks[0]
+        self._batch([make_task(task_id, **overrides) for _ in range(n_envs)])
+
+    @classmethod
+    def from_tasks(cls, tasks: Sequence[MultiAgentTask]) -> Mpe2VecTask:
+        """
+        Batch tasks made elsewhere (e.g. ``make_task`` with other overrides per env, or test doubles).
+
+        :param tasks: Envs of one task: the same ``n_agents``, ``obs_dim``, ``state_dim``, ``n_actions`` and
+            ``episode_limit``; each plays as it would alone, reset with ``seed + b`` and ``None`` after an end.
+        :return: The batch (it owns the tasks: :meth:`close` closes them).
+        :raises ValueError: No tasks, or tasks of different shapes.
+        """
+        tasks = list(tasks)
+        if not tasks:
+            raise ValueError("Mpe2VecTask.from_tasks needs at least one task")
+        shapes = {(t.n_agents, t.obs_dim, t.state_dim, t.n_actions, t.episode_limit) for t in tasks}
+        if len(shapes) > 1:
+            raise ValueError(
+                "Batched tasks must share n_agents, obs_dim, state_dim, n_actions and episode_limit, "
+                f"got {sorted(shapes)}"
+            )
+        batch = cls.__new__(cls)
+        batch._batch(tasks)
+        return batch
+
+    def _batch(self, tasks: list[MultiAgentTask]) -> None:
+        self.tasks = tasks
+        first = tasks[0]
         super().__init__(
-            task_id,
-            n_envs,
+            getattr(first, "task_id", type(first).__name__),
+            len(tasks),
             first.n_agents,
             first.obs_dim,
             first.n_actions,
             first.episode_limit,
-            first.reward_mode,
+            getattr(first, "reward_mode", "sum"),
             backend="mpe2",
         )
 
