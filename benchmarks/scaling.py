@@ -14,7 +14,7 @@ ratio of the last 100 training episodes and the greedy evaluation return reached
 training time goes, by timing the functions that do each job (only the outermost timed call counts, so nothing is
 counted twice):
 
-- environment: ``MultiAgentTask.step`` / ``reset`` (mpe2);
+- environment: the vec task's ``step`` / ``reset`` (either ``env_backend``; mpe2's ``MultiAgentTask`` inside);
 - acting: the controller's forward pass and epsilon-greedy choice (``MultiAgentController.q_values`` /
   ``select_actions``);
 - learning: ``QLearner.train`` (one gradient step on a batch of episodes);
@@ -115,6 +115,7 @@ def install_timers() -> SectionTimer:
     from marl.controller import MultiAgentController
     from marl.learners import QLearner
     from sb3_ctx.envs.task import MultiAgentTask
+    from sb3_ctx.envs.vector import Mpe2VecTask, VectorMPETask
     from sb3_ctx.prompting.pool import TrajectoryPool
     from sb3_ctx.prompting.predictor import ContextualPredictor
     from sb3_ctx.prompting.prompter import ContextualPrompter
@@ -124,6 +125,10 @@ def install_timers() -> SectionTimer:
     targets: list[tuple[Any, str, str]] = [
         (MultiAgentTask, "step", "env"),
         (MultiAgentTask, "reset", "env"),
+        (Mpe2VecTask, "step", "env"),
+        (Mpe2VecTask, "reset", "env"),
+        (VectorMPETask, "step", "env"),
+        (VectorMPETask, "reset", "env"),
         (MultiAgentController, "q_values", "acting"),
         (MultiAgentController, "select_actions", "acting"),
         (QLearner, "train", "learning"),

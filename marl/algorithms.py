@@ -36,11 +36,16 @@ from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.envs import make_vec_task
+from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 
 # Bumped when the layout of a saved model changes.
 SAVE_FORMAT_VERSION = 1
+#: The ``env_backend`` of a new model.
+DEFAULT_ENV_BACKEND = "vector"
+#: The ``env_backend`` of what was made before the option existed (saved models, run configs, plans): mpe2 envs.
+LEGACY_ENV_BACKEND = "mpe2"
 
 
 class MultiAgentAlgorithm(ABC):
@@ -79,6 +84,10 @@ class MultiAgentAlgorithm(ABC):
     :param device: Torch device (``"cpu"``, ``"cuda"`` or ``"auto"``).
     :param prompt: ``None`` for the plain learner, ``"tree"`` (MCT²) or ``"pool"`` for contextual prompting.
     :param prompt_config: :class:`PromptConfig` or a mapping of its fields (only with ``prompt``).
+    :param env_backend: How the ``n_envs`` training and evaluation envs are stepped (see
+        :func:`~sb3_ctx.envs.make_vec_task`): ``"vector"`` (default; all envs at once in numpy, the same episodes
+        as mpe2's to float rounding) or ``"mpe2"`` (a loop over mpe2 envs, what runs made before this option
+        used; a saved model or run config without it reads as ``"mpe2"``).
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -115,6 +124,7 @@ class MultiAgentAlgorithm(ABC):
         device: th.device | str = "cpu",
         prompt: str | None = None,
         prompt_config: PromptConfig | dict[str, Any] | None = None,
+        env_backend: str = DEFAULT_ENV_BACKEND,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -149,6 +159,8 @@ class MultiAgentAlgorithm(ABC):
             raise ValueError(f"prompt must be None or one of {list(PROMPT_MODES)}, got {prompt!r}")
         if prompt is None and prompt_config is not None:
             raise ValueError("prompt_config is given but prompt is None; pass prompt='tree' or prompt='pool'")
+        if not isinstance(env_backend, str) or env_backend not in ENV_BACKENDS:
+            raise ValueError(f"env_backend must be one of {list(ENV_BACKENDS)}, got {env_backend!r}")
 
         self.task_id = task
         self.seed = seed
@@ -174,6 +186,7 @@ class MultiAgentAlgorithm(ABC):
         self.verbose = verbose
         self.device = get_device(device)
         self.prompt = prompt
+        self.env_backend = env_backend
         self.prompt_config = (
             None
             if prompt is None
@@ -200,7 +213,7 @@ class MultiAgentAlgorithm(ABC):
         if self.seed is not None:
             set_random_seed(self.seed)
         self._rng = np.random.default_rng(self.seed)
-        envs = make_vec_task(self.task_id, self.n_envs, backend="mpe2")
+        envs = make_vec_task(self.task_id, self.n_envs, backend=self.env_backend)
         self.n_agents, self.obs_dim, self.state_dim = envs.n_agents, envs.obs_dim, envs.state_dim
         self.n_actions, self.episode_limit = envs.n_actions, envs.episode_limit
         self.controller = MultiAgentController(
@@ -479,6 +492,7 @@ class MultiAgentAlgorithm(ABC):
             "verbose": self.verbose,
             "prompt": self.prompt,
             "prompt_config": None if self.prompt_config is None else self.prompt_config.to_dict(),
+            "env_backend": self.env_backend,
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -537,6 +551,8 @@ class MultiAgentAlgorithm(ABC):
                 f"{path} holds a {algorithm} model, not {cls.__name__}; load it with {algorithm}.load "
                 f"(known: {', '.join(MultiAgentAlgorithm.algorithms)})"
             )
+        # Models saved before env_backend existed were trained on mpe2 envs.
+        hyperparameters.setdefault("env_backend", LEGACY_ENV_BACKEND)
         model = target(**hyperparameters, device=device)
         model.learner.load_state_dict(state["learner"])
         if model.prompter is not None and state["prompter"] is not None:

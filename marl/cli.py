@@ -33,7 +33,7 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-from marl.algorithms import IQL, QMIX, VDN, MultiAgentAlgorithm
+from marl.algorithms import DEFAULT_ENV_BACKEND, ENV_BACKENDS, IQL, QMIX, VDN, MultiAgentAlgorithm
 from marl.callbacks import CONTROLLERS, EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
 from marl.plotting import X_AXES, GroupCurve, group_curves, load_run_curve, plot_learning_curves
 from marl.run_folder import (
@@ -349,6 +349,13 @@ def run_hyperparameters(
     owned = sorted(set(hyperparameters) & set(FLAG_OWNED))
     if owned:
         raise ValueError(f"{owned} must be set by {', '.join(FLAG_OWNED[k] for k in owned)}, not in {conf} or --params")
+    if algo in ALGOS:
+        # Every multi-agent run records its backend, so that a config.yml without one is an older run's (mpe2).
+        backend = hyperparameters.setdefault("env_backend", DEFAULT_ENV_BACKEND)
+        if not isinstance(backend, str) or backend not in ENV_BACKENDS:
+            raise ValueError(
+                f"env_backend must be one of {list(ENV_BACKENDS)}, got {backend!r} (from {conf} or --params)"
+            )
     prompt_config = hyperparameters.pop("prompt_config", None)
     if prompt != PROMPT_NONE:
         hyperparameters["prompt_config"] = PromptConfig.from_dict(prompt_config).to_dict()
@@ -585,7 +592,8 @@ def model_path(folder: Path, choice: str) -> Path:
 
 def record_episode(model: MultiAgentAlgorithm, task_id: str, seed: int | None) -> list[np.ndarray]:
     """
-    Play one greedy episode and keep the env's RGB frames.
+    Play one greedy episode and keep the env's RGB frames, on an mpe2 env whatever the model's ``env_backend``
+    (the vector backend does not render; both play the same episodes).
 
     :param model: The model; it acts decentralised through :meth:`~MultiAgentAlgorithm.predict`.
     :param task_id: The task.

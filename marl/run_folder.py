@@ -22,6 +22,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, KVWriter, Logger, make_output_format
 
+from marl.algorithms import LEGACY_ENV_BACKEND
 from sb3_ctx.common.zoo_config import load_yaml_file
 
 CONFIG_FILE = "config.yml"
@@ -36,6 +37,8 @@ TIMESTEPS_COLUMN = "time/total_timesteps"
 #: The progress.csv column of finished training episodes (in every row of a run, see EpisodeCountCallback).
 EPISODES_COLUMN = "time/episodes"
 PROMPT_NONE = "none"
+#: The algorithms whose runs have an ``env_backend`` hyperparameter (the multi-agent learners).
+ENV_BACKEND_ALGOS = ("qmix", "iql", "vdn")
 
 _MODEL_CHECKPOINT = re.compile(rf"{CHECKPOINT_PREFIX}_(\d+)_steps\.zip")
 _BUFFER_CHECKPOINT = re.compile(rf"{CHECKPOINT_PREFIX}_replay_buffer_(\d+)_steps\.pkl")
@@ -56,7 +59,8 @@ class RunConfig:
     :param save_freq: Checkpoint every this many env steps (0: never).
     :param device: Torch device.
     :param hyperparameters: The algorithm's resolved constructor arguments (with the full ``prompt_config``
-        for prompted runs).
+        for prompted runs); a multi-agent run's config written before ``env_backend`` existed reads as
+        ``env_backend: mpe2``, the envs it was trained on.
     :param conf: The zoo config file they came from.
     :param params: The ``--params`` overrides as given.
     """
@@ -109,7 +113,10 @@ class RunConfig:
         for name in ("hyperparameters", "params"):
             if not isinstance(data.get(name, {}), dict):
                 raise ValueError(f"{source}: {name} must be a mapping, got {data[name]!r}")
-        return cls(**data)
+        config = cls(**data)
+        if config.algo in ENV_BACKEND_ALGOS and "env_backend" not in config.hyperparameters:
+            config.hyperparameters = {**config.hyperparameters, "env_backend": LEGACY_ENV_BACKEND}
+        return config
 
 
 def run_group_folder(log_root: str | os.PathLike[str], algo: str, prompt: str) -> Path:

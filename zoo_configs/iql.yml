@@ -9,6 +9,7 @@
 default:
   n_timesteps: 200000             # ours: 4x the ~50k steps by which plain QMIX nears its plateau on spread-3 (SPEC)
   n_envs: 1                       # epymarl default.yaml batch_size_run: 1 (episode runner)
+  env_backend: vector             # ours: the numpy backend (make_vec_task), mpe2's episodes; mpe2: a loop over mpe2 envs
   train_every_episodes: null      # one gradient step per n_envs finished episodes, as epymarl's runner
   learning_starts: 0              # epymarl: learning starts once the buffer holds batch_size episodes
   learning_rate: 5.0e-4           # SPEC; epymarl default.yaml lr (Adam)
