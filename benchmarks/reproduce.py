@@ -28,6 +28,7 @@ import argparse
 import csv
 import dataclasses
 import datetime
+import functools
 import json
 import os
 import resource
@@ -41,6 +42,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from marl.algorithms import LEGACY_ENV_BACKEND
 from marl.cli import ALGOS, PROMPTS, parse_params, run_hyperparameters
 from marl.run_folder import (
     CONFIG_FILE,
@@ -58,6 +60,8 @@ from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PROFILE_DIR = ZOO_CONFIG_DIR / "profiles"
 PLAN_FILE = "plan.json"
+#: The hyperparameter that picks how a multi-agent run steps its envs (``marl.algorithms``).
+ENV_BACKEND = "env_backend"
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.json"
 RAW_DIR = "raw"
@@ -418,7 +422,8 @@ class RunSpec:
     :param eval_freq: Env steps between evaluations.
     :param eval_episodes: Episodes per evaluation.
     :param save_freq: Env steps between checkpoints.
-    :param params: ``--params`` overrides, in order.
+    :param params: ``--params`` overrides, in order; a multi-agent run's always name its ``env_backend`` (in a
+        plan written before the option existed, a run without one reads as ``env_backend: mpe2``).
     """
 
     run_id: str
@@ -461,8 +466,11 @@ class RunSpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
-        """:return: The inverse of :meth:`to_dict`."""
-        return cls(**{**data, "params": tuple(data.get("params", {}).items())})
+        """:return: The inverse of :meth:`to_dict` (a multi-agent run without ``env_backend`` gets ``mpe2``)."""
+        params = dict(data.get("params", {}))
+        if data["algo"] in ALGOS and ENV_BACKEND not in params:
+            params[ENV_BACKEND] = LEGACY_ENV_BACKEND  # planned before the option existed: mpe2 envs
+        return cls(**{**data, "params": tuple(params.items())})
 
 
 @dataclass(frozen=True)
@@ -540,10 +548,18 @@ def resolved_hyperparameters(algo: str, prompt: str, task: str, params: Sequence
     return hyperparameters
 
 
+@functools.cache
+def zoo_env_backend(algo: str, task: str) -> str:
+    """:return: The ``env_backend`` that ``marl train --algo algo --env task`` uses without ``--params``."""
+    return resolved_hyperparameters(algo, PROMPT_NONE, task, ())[ENV_BACKEND]
+
+
 def expand(profile: Profile) -> Plan:
     """
     Expand a profile into its runs: the main grid (every algorithm x prompt x task x seed), then each ablation's
     variants; a variant that resolves to the same hyperparameters as the plain grid entry is that entry's run.
+    Every multi-agent run names its ``env_backend`` in its ``params`` (the profile's, else the zoo config's),
+    so that the envs a run was trained on are part of what makes it that run.
 
     :param profile: The profile.
     :return: The plan.
@@ -553,9 +569,12 @@ def expand(profile: Profile) -> Plan:
     def spec(algo: str, prompt: str, task: str, seed: int, extra: tuple[tuple[str, Any], ...], slug: str) -> RunSpec:
         group = run_group_folder("", algo, prompt).as_posix()
         run_id = "/".join(part for part in (group, task, slug, f"seed{seed}") if part)
+        params = tuple(profile.params_of(task).items()) + extra
+        if algo in ALGOS and ENV_BACKEND not in dict(params):
+            params += ((ENV_BACKEND, zoo_env_backend(algo, task)),)
         new = RunSpec(
             run_id, algo, prompt, task, seed, profile.budget, profile.eval_freq, profile.eval_episodes,
-            profile.save_freq, tuple(profile.params_of(task).items()) + extra,
+            profile.save_freq, params,
         )  # fmt: skip
         return runs.setdefault(run_id, new)
 
@@ -607,8 +626,10 @@ def write_plan(plan: Plan, results: Path) -> None:
         if previous == data:
             return
         planned = {run["run_id"]: run for run in data["runs"]}
-        missing = [run["run_id"] for run in previous["runs"] if run["run_id"] not in planned]
-        changed = [run["run_id"] for run in previous["runs"] if planned.get(run["run_id"], run) != run]
+        # Read as load_plan reads them: an older plan's multi-agent runs were planned on mpe2 envs.
+        runs = [RunSpec.from_dict(run).to_dict() for run in previous["runs"]]
+        missing = [run["run_id"] for run in runs if run["run_id"] not in planned]
+        changed = [run["run_id"] for run in runs if planned.get(run["run_id"], run) != run]
         if missing or changed:
             raise ValueError(
                 f"{path} holds another plan (profile {previous['profile']['name']!r}, budget "
@@ -710,10 +731,15 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
         "save_freq": spec.save_freq,
         "params": parse_params(spec.param_items),
     }
+    found = {name: getattr(config, name) for name in expected}
+    if spec.algo in ALGOS and ENV_BACKEND not in found["params"]:
+        # Its backend came from the zoo config (recorded in its hyperparameters) or, for a run made before the
+        # option existed, was mpe2 (what read_run_config fills in).
+        found["params"] = {**found["params"], ENV_BACKEND: config.hyperparameters.get(ENV_BACKEND)}
     for name, value in expected.items():
-        if getattr(config, name) != value:
+        if found[name] != value:
             raise ValueError(
-                f"{folder} was trained with {name}={getattr(config, name)!r} but the plan asks for {value!r}; "
+                f"{folder} was trained with {name}={found[name]!r} but the plan asks for {value!r}; "
                 "use another --results folder or delete that run folder"
             )
     if is_complete(folder, spec.budget, spec.eval_freq):

@@ -23,8 +23,10 @@ counted twice):
 - predictor: ``ContextualPredictor.fit`` and acting with the switch (``ContextualPrompter.act`` / ``observe``);
 - other: the rest (replay storage, logging, the training loop).
 
-The budgets shrink with N because mpe2's Spread costs O(N^2) per step (spread-50 steps at about 25 env steps/s
-on one core): the default sweep takes about 15 minutes on a 2-core machine. Warm-up is the zoo config's
+The runs step mpe2 envs (``env_backend: mpe2``, what the committed ``results/scaling`` was measured on) unless
+``--params env_backend:vector`` says otherwise. The budgets shrink with N because mpe2's Spread costs O(N^2) per
+step (spread-50 steps at about 25 env steps/s on one core): the default sweep takes about 15 minutes on a 2-core
+machine. Warm-up is the zoo config's
 40 episodes (1000 steps), so every prompted run builds its tree and prompts for at least its last third.
 Writes ``scaling.json`` and ``scaling.md`` into ``--out`` and prints the markdown.
 """
@@ -55,6 +57,8 @@ from marl.run_folder import PROMPT_NONE, read_progress
 BUDGETS = {3: 10_000, 5: 8_000, 10: 5_000, 20: 3_000, 50: 1_500}
 DEFAULT_AGENTS = (3, 5, 10, 20, 50)
 DEFAULT_PROMPTS = (PROMPT_NONE, "tree")
+#: Under ``--params``: the envs of the committed results/scaling (made before the vector backend existed).
+DEFAULT_PARAMS: dict[str, Any] = {"env_backend": "mpe2"}
 PARTS = ("env", "acting", "learning", "tree", "predictor")
 RESULT_PREFIX = "SCALING_RESULT "
 JSON_FILE = "scaling.json"
@@ -292,7 +296,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget-scale", type=float, default=1.0, help=f"multiplies the budgets {BUDGETS}")
     parser.add_argument("--eval-episodes", type=int, default=20, help="greedy evaluation episodes (default: 20)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--params", nargs="+", default=[], metavar="KEY:VALUE", help="overrides for both modes")
+    parser.add_argument(
+        "--params",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help=f"overrides for both modes, over {DEFAULT_PARAMS} (e.g. env_backend:vector)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     return parser
 
@@ -319,7 +329,7 @@ def main(argv: list[str] | None = None, echo: Callable[[str], None] = print) -> 
         return 0
     if any(n < 1 for n in args.agents) or args.budget_scale <= 0 or args.eval_episodes < 1:
         raise SystemExit("scaling: --agents must be >= 1, --budget-scale > 0 and --eval-episodes >= 1")
-    params = {}
+    params = dict(DEFAULT_PARAMS)
     for item in args.params:
         key, _, text = item.partition(":")
         params[key] = parse_param_value(text)

@@ -60,14 +60,18 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
         "qmix_tree/reference-5/seed1",
     ]
     schedule = plan.run(dict(plan.ablations["switch_threshold"])[None][0])
-    assert schedule.params == (("prompt_config.switch_threshold", None),) and "null" in schedule.param_items[0]
+    # The profile pins the committed runs' mpe2 envs; the single-agent grid has no env_backend.
+    mpe2 = ("env_backend", "mpe2")
+    assert schedule.params == (mpe2, ("prompt_config.switch_threshold", None))
+    assert "null" in schedule.param_items[1]
     transformer = plan.run(dict(plan.ablations["predictor_backbone"])["transformer"][1])
     assert transformer.run_id == "qmix_tree/spread-3/prompt_config.predictor_backbone=transformer/seed1"
-    assert transformer.params == (("prompt_config.predictor_backbone", "transformer"),)
+    assert transformer.params == (mpe2, ("prompt_config.predictor_backbone", "transformer"))
+    assert plan.run("drqn/spread-1/seed0").params == ()
     # Plain and prompted runs differ only by the prompt mode.
     for ids in zip(*(plan.methods[f"tag-3/iql/{p}"] for p in ("none", "tree", "pool"))):
         runs = [plan.run(i) for i in ids]
-        assert {(r.seed, r.budget, r.params) for r in runs} == {(runs[0].seed, 50_000, ())}
+        assert {(r.seed, r.budget, r.params) for r in runs} == {(runs[0].seed, 50_000, (mpe2,))}
         assert [r.prompt for r in runs] == ["none", "tree", "pool"]
 
 
@@ -98,7 +102,8 @@ def test_single_agent_params_default_to_the_profile_and_bad_ones_name_the_grid()
     assert plan.run("drqn/spread-1/seed0").params == (("batch_size", 8),)
     own = reproduce.expand(_profile(params={"hidden_dim": 8}, single_agent={**grid, "params": {"batch_size": 4}}))
     assert own.run("drqn/spread-1/seed0").params == (("batch_size", 4),)
-    assert own.run("qmix/spread-3/seed0").params == (("hidden_dim", 8),)
+    # A multi-agent run names its env_backend, the zoo config's when the profile does not set it.
+    assert own.run("qmix/spread-3/seed0").params == (("hidden_dim", 8), ("env_backend", "vector"))
     with pytest.raises(ValueError, match=r"single_agent params \(default: the profile's params\) do not apply to drqn"):
         reproduce.expand(_profile(params={"hidden_dim": 8}, single_agent=grid))
 
@@ -219,6 +224,32 @@ def test_a_results_folder_holds_one_plan(tmp_path):
     assert reproduce.load_plan(tmp_path).runs == reproduce.expand(_profile()).runs
     with pytest.raises(ValueError, match="holds another plan"):
         reproduce.write_plan(reproduce.expand(_profile(budget=2000)), tmp_path)
+
+
+def test_runs_planned_or_trained_before_env_backend_existed_read_as_mpe2(tmp_path, capsys):
+    plan = reproduce.expand(_profile(params={"env_backend": "mpe2"}))
+    assert all(dict(run.params)["env_backend"] == "mpe2" for run in plan.runs)
+    # An older plan.json: its runs name no env_backend; they were planned on mpe2 envs.
+    old = plan.to_dict()
+    for run in old["runs"]:
+        del run["params"]["env_backend"]
+    (tmp_path / "plan.json").write_text(json.dumps(old))
+    reproduce.write_plan(plan, tmp_path)
+    assert "runs unchanged; plan updated" in capsys.readouterr().out
+    assert reproduce.load_plan(tmp_path).runs == plan.runs
+    (tmp_path / "plan.json").write_text(json.dumps(old))
+    assert reproduce.load_plan(tmp_path).runs == plan.runs
+    with pytest.raises(ValueError, match=r"changes 4 of its runs"):  # the zoo config's vector backend
+        reproduce.write_plan(reproduce.expand(_profile()), tmp_path)
+    # An older run folder: no env_backend in its config.yml, neither in hyperparameters nor in params.
+    results = tmp_path / "results"
+    folder = _run_folder(results, plan.runs[0], params={})
+    _evaluations(folder, [500, 1000])
+    assert reproduce.inspect_run(plan.runs[0], results).action == "complete"
+    with pytest.raises(
+        ValueError, match=r"params=\{'env_backend': 'mpe2'\} but the plan asks for \{'env_backend': 'vector'"
+    ):
+        reproduce.inspect_run(reproduce.expand(_profile()).runs[0], results)
 
 
 def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):

@@ -16,11 +16,14 @@ report_steps: [5000, 10000, 25000, 50000]
 random_episodes: 200
 params:
   prompt_config.preset: ours
+  env_backend: mpe2           # its runs were started on mpe2 envs, before the vector backend existed
 
 single_agent:
   algos: [drqn]
   prompts: [none, tree]
   tasks: [spread-1]
+  params:                     # the main grid's but env_backend: DRQN steps its gymnasium env
+    prompt_config.preset: ours
 
 ablations:
   plain_more_seeds:

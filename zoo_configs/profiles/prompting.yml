@@ -17,6 +17,7 @@ report_steps: [5000, 10000, 15000, 25000]
 random_episodes: 200
 params:
   prompt_config.preset: paper
+  env_backend: mpe2           # the screen's runs were started on mpe2 envs, before the vector backend existed
 
 ablations:
   tuned_plain:

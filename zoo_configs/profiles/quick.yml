@@ -14,6 +14,10 @@ eval_episodes: 20             # issue 6: at least 20 episodes per point
 save_freq: 10000              # checkpoint (model + replay buffer) every 10k steps, so an interrupted run resumes
 report_steps: [5000, 10000, 25000, 50000]  # table columns; 5k/10k/25k/50k are where SPEC quotes epymarl's QMIX
 random_episodes: 200          # uniform-random policy episodes per task, the 0 % mark of steps-to-threshold
+# The committed results/quick runs were trained on mpe2 envs, before the vector backend existed; this pin keeps them
+# this grid's runs (the vector backend plays the same episodes, to float rounding, but a rerun should match them).
+params:
+  env_backend: mpe2
 
 # The paper's single-agent comparison, DRQN vs PromptedDRQN (zoo_configs/drqn.yml), with the same budget, seeds
 # and evaluation schedule: `marl train --algo drqn --env spread-1 --prompt none|tree|pool`.
@@ -21,6 +25,7 @@ single_agent:
   algos: [drqn]
   prompts: [none, tree, pool]
   tasks: [spread-1]
+  params: {}                  # not the main grid's: DRQN steps its gymnasium env and has no env_backend
 
 # Ablations: small grids on one algorithm + prompt mode + task, each varying one setting (`--params KEY:VALUE`).
 # A value equal to the zoo config's own is the main grid's run, shared rather than trained twice.
