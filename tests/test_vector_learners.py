@@ -1,13 +1,19 @@
-"""IQL/VDN/QMIX on either env backend (``env_backend``): the mechanics of training, prompting, saving and fidelity."""
+"""
+IQL/VDN/QMIX on either env backend (``env_backend``): the mechanics of training, prompting, saving and fidelity;
+and DRQN/PromptedDRQN on :class:`~sb3_ctx.envs.vector.SingleAgentVecEnv`, SB3's ``VecEnv`` over ``make_vec_task``.
+"""
 
 from __future__ import annotations
 
 import json
 import zipfile
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from marl import IQL, QMIX, VDN, evaluate
 from marl.callbacks import make_eval_runner
@@ -16,8 +22,9 @@ from marl.cli import record_episode
 from marl.controller import MultiAgentController
 from marl.run_folder import RunConfig, read_run_config, write_run_config
 from marl.runner import ParallelRunner
+from sb3_ctx.drqn import DRQN, PromptedDRQN
 from sb3_ctx.envs import make_vec_task
-from sb3_ctx.envs.vector import Mpe2VecTask, VectorMPETask
+from sb3_ctx.envs.vector import Mpe2VecTask, SingleAgentVecEnv, VectorMPETask
 
 TASK = "spread-3"
 # Small enough that gradient steps happen within a few hundred env steps.
@@ -165,3 +172,48 @@ def test_a_run_config_written_before_env_backend_existed_reads_as_mpe2(tmp_path)
     assert read_run_config(tmp_path).hyperparameters == {"env_backend": "vector"}
     write_run_config(tmp_path, RunConfig("drqn", "spread-1", hyperparameters={"batch_size": 4}, **settings))
     assert read_run_config(tmp_path).hyperparameters == {"batch_size": 4}  # DRQN has no env_backend
+
+
+# ---- DRQN and PromptedDRQN on a single-agent VecEnv over make_vec_task -----------------------------------
+
+DRQN_FAST = dict(learning_starts=50, buffer_size=2500, batch_size=4, sequence_length=8, train_freq=4, seed=0)
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_drqn_trains_on_the_vector_vec_env_exactly_as_on_gymnasium_envs(n_envs):
+    models = []
+    for env in (
+        DummyVecEnv([lambda: Monitor(gym.make("spread-1"))] * n_envs),
+        VecMonitor(SingleAgentVecEnv("spread-1", n_envs)),
+    ):
+        # One after the other: DRQN explores with numpy's global generator, which the constructor seeds.
+        models.append(DRQN(env, policy_kwargs=dict(hidden_dim=8), **DRQN_FAST).learn(150 * n_envs))
+    gym_storage, vec_storage = (model.episode_storage for model in models)
+    assert vec_storage.n_added == gym_storage.n_added == 6 * n_envs
+    np.testing.assert_array_equal(vec_storage.obs, gym_storage.obs)
+    np.testing.assert_array_equal(vec_storage.actions, gym_storage.actions)
+    np.testing.assert_allclose(vec_storage.rewards, gym_storage.rewards, rtol=0, atol=1e-6)
+    assert models[1]._n_updates == models[0]._n_updates > 0
+    assert [info["l"] for info in models[1].ep_info_buffer] == [25] * (6 * n_envs)  # VecMonitor's statistics
+
+
+def test_prompted_drqn_prompts_on_the_vector_vec_env():
+    config = {**PROMPT_FAST, "predictor_train_interval": 40}
+    model = PromptedDRQN(VecMonitor(SingleAgentVecEnv("spread-1", 2)), prompt="tree", prompt_config=config, **DRQN_FAST)
+    model.learn(300)
+    assert model.prompter.predictor_trained and model.episode_storage.n_added == 12
+
+
+def test_the_single_agent_vec_env_checks_its_task_and_seeds():
+    with pytest.raises(ValueError, match="spread-3 has 3 agents"):
+        SingleAgentVecEnv("spread-3")
+    env = SingleAgentVecEnv("tag-1", 2, backend="mpe2")
+    env.seed(4)
+    first = env.reset()
+    assert first.shape == (2, env.observation_space.shape[0]) and first.dtype == np.float32
+    env.seed(4)
+    np.testing.assert_array_equal(env.reset(), first)
+    assert env.get_images()[0].dtype == np.uint8  # the mpe2 backend renders
+    env._seeds = [4, 9]
+    with pytest.raises(ValueError, match="seeds env b with s \\+ b"):
+        env.reset()

@@ -50,4 +50,14 @@ def make_vec_task(task_id: str, n_envs: int, backend: str = "vector", **override
     return VectorMPETask(task_id, n_envs, scenario, episode_limit, reward)
 
 
-__all__ = ["BACKENDS", "Mpe2VecTask", "VecMultiAgentTask", "VectorMPETask", "check_seed", "make_vec_task"]
+from sb3_ctx.envs.vector.sb3_vec_env import SingleAgentVecEnv  # noqa: E402 (it builds through make_vec_task)
+
+__all__ = [
+    "BACKENDS",
+    "Mpe2VecTask",
+    "SingleAgentVecEnv",
+    "VecMultiAgentTask",
+    "VectorMPETask",
+    "check_seed",
+    "make_vec_task",
+]
