@@ -29,7 +29,7 @@ from torch import nn
 from typing_extensions import Self
 
 from marl.controller import LinearSchedule, MultiAgentController
-from marl.learners import QLearner
+from marl.learners import OPTIMIZERS, QLearner
 from marl.modules import QMixer, VDNMixer
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
@@ -88,6 +88,9 @@ class MultiAgentAlgorithm(ABC):
         :func:`~sb3_ctx.envs.make_vec_task`): ``"vector"`` (default; all envs at once in numpy, the same episodes
         as mpe2's to float rounding) or ``"mpe2"`` (a loop over mpe2 envs, what runs made before this option
         used; a saved model or run config without it reads as ``"mpe2"``).
+    :param optimizer: ``"adam"`` (epymarl's, default) or ``"rmsprop"`` (the original pymarl's).
+    :param optim_alpha: RMSprop's smoothing constant (pymarl: 0.99); unused by Adam.
+    :param optim_eps: RMSprop's epsilon (pymarl: 1e-5); unused by Adam.
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -125,6 +128,9 @@ class MultiAgentAlgorithm(ABC):
         prompt: str | None = None,
         prompt_config: PromptConfig | dict[str, Any] | None = None,
         env_backend: str = DEFAULT_ENV_BACKEND,
+        optimizer: str = "adam",
+        optim_alpha: float = 0.99,
+        optim_eps: float = 1e-5,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -143,6 +149,10 @@ class MultiAgentAlgorithm(ABC):
         _check_int("train_every_episodes", train_every_episodes, 1, allow_none=True)
         _check_float("learning_rate", learning_rate, 0.0, math.inf, low_open=True)
         _check_float("max_grad_norm", max_grad_norm, 0.0, math.inf, low_open=True)
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
+        _check_float("optim_alpha", optim_alpha, 0.0, 1.0)
+        _check_float("optim_eps", optim_eps, 0.0, math.inf, low_open=True)
         for name, value in (("gamma", gamma), ("epsilon_start", epsilon_start), ("epsilon_finish", epsilon_finish)):
             _check_float(name, value, 0.0, 1.0)
         if tau is not None:
@@ -180,6 +190,9 @@ class MultiAgentAlgorithm(ABC):
         self.obs_agent_id = obs_agent_id
         self.obs_last_action = obs_last_action
         self.max_grad_norm = max_grad_norm
+        self.optimizer = optimizer
+        self.optim_alpha = optim_alpha
+        self.optim_eps = optim_eps
         self.learning_starts = learning_starts
         self.train_every_episodes = train_every_episodes
         self.tensorboard_log = tensorboard_log
@@ -234,6 +247,9 @@ class MultiAgentAlgorithm(ABC):
             target_update_interval=self.target_update_interval,
             tau=self.tau,
             max_grad_norm=self.max_grad_norm,
+            optimizer=self.optimizer,
+            optim_alpha=self.optim_alpha,
+            optim_eps=self.optim_eps,
             standardise_rewards=self.standardise_rewards,
         )
         self.episode_storage = EpisodeStorage(
@@ -493,6 +509,9 @@ class MultiAgentAlgorithm(ABC):
             "prompt": self.prompt,
             "prompt_config": None if self.prompt_config is None else self.prompt_config.to_dict(),
             "env_backend": self.env_backend,
+            "optimizer": self.optimizer,
+            "optim_alpha": self.optim_alpha,
+            "optim_eps": self.optim_eps,
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -628,26 +647,40 @@ class QMIX(MultiAgentAlgorithm):
     :param args: The other parameters of :class:`MultiAgentAlgorithm`, in its order (``seed``, ``n_envs``, ...).
     :param mixing_embed_dim: Width of the mixing layer (32), keyword only.
     :param hypernet_hidden_dim: Hidden width of the weight hypernetworks (64), keyword only.
+    :param hypernet_layers: Layers of the weight hypernetworks, 2 (default) or 1 (pymarl's ``qmix_beta``), keyword
+        only.
     :param kwargs: The other parameters of :class:`MultiAgentAlgorithm` by name.
     """
 
     def __init__(
-        self, task: str, *args: Any, mixing_embed_dim: int = 32, hypernet_hidden_dim: int = 64, **kwargs: Any
+        self,
+        task: str,
+        *args: Any,
+        mixing_embed_dim: int = 32,
+        hypernet_hidden_dim: int = 64,
+        hypernet_layers: int = 2,
+        **kwargs: Any,
     ) -> None:
         _check_int("mixing_embed_dim", mixing_embed_dim, 1)
         _check_int("hypernet_hidden_dim", hypernet_hidden_dim, 1)
+        if hypernet_layers not in (1, 2):
+            raise ValueError(f"hypernet_layers must be 1 or 2, got {hypernet_layers!r}")
         self.mixing_embed_dim = mixing_embed_dim
         self.hypernet_hidden_dim = hypernet_hidden_dim
+        self.hypernet_layers = hypernet_layers
         super().__init__(task, *args, **kwargs)
 
     def _make_mixer(self) -> nn.Module:
-        return QMixer(self.n_agents, self.state_dim, self.mixing_embed_dim, self.hypernet_hidden_dim)
+        return QMixer(
+            self.n_agents, self.state_dim, self.mixing_embed_dim, self.hypernet_hidden_dim, self.hypernet_layers
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return {
             **super()._get_constructor_parameters(),
             "mixing_embed_dim": self.mixing_embed_dim,
             "hypernet_hidden_dim": self.hypernet_hidden_dim,
+            "hypernet_layers": self.hypernet_layers,
         }
 
 

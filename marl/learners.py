@@ -35,6 +35,10 @@ def td_targets(rewards: th.Tensor, terminated: th.Tensor, next_values: th.Tensor
     return rewards + gamma * (1.0 - terminated.to(rewards.dtype)) * next_values
 
 
+#: The optimisers a learner can use.
+OPTIMIZERS = ("adam", "rmsprop")
+
+
 @dataclass(frozen=True)
 class TDTerms:
     """
@@ -57,13 +61,16 @@ class QLearner:
     :param controller: The shared agent network and its input layout.
     :param mixer: ``None`` (IQL: every agent's utility regresses on the team reward), a
         :class:`~marl.modules.VDNMixer` or a :class:`~marl.modules.QMixer`.
-    :param learning_rate: Adam learning rate.
+    :param learning_rate: Learning rate of the optimiser.
     :param gamma: Discount factor.
     :param double_q: Pick the next action with the online network and value it with the target network.
     :param target_update_interval: Hard target update every this many episodes (ignored when ``tau`` is set).
     :param tau: Soft (Polyak) target update rate applied after every gradient step; ``None`` for hard updates.
     :param max_grad_norm: Gradient norm clipping.
     :param standardise_rewards: Scale rewards by a running mean and std of the sampled rewards (epymarl).
+    :param optimizer: ``"adam"`` (epymarl's, the default) or ``"rmsprop"`` (the original pymarl's).
+    :param optim_alpha: RMSprop's smoothing constant (pymarl ``optim_alpha``: 0.99); unused by Adam.
+    :param optim_eps: RMSprop's epsilon (pymarl ``optim_eps``: 1e-5); unused by Adam (torch's default eps).
     """
 
     def __init__(
@@ -77,7 +84,12 @@ class QLearner:
         tau: float | None = None,
         max_grad_norm: float = 10.0,
         standardise_rewards: bool = True,
+        optimizer: str = "adam",
+        optim_alpha: float = 0.99,
+        optim_eps: float = 1e-5,
     ) -> None:
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
         self.controller = controller
         self.device = controller.device
         self.mixer = None if mixer is None else mixer.to(self.device)
@@ -91,8 +103,12 @@ class QLearner:
         self.params = list(controller.agent.parameters())
         if self.mixer is not None:
             self.params += list(self.mixer.parameters())
-        # The fused kernel makes Adam's step several times cheaper on CPU for these small tensors.
-        self.optimizer = th.optim.Adam(self.params, lr=learning_rate, fused=True)
+        self.optimizer: th.optim.Optimizer
+        if optimizer == "rmsprop":
+            self.optimizer = th.optim.RMSprop(self.params, lr=learning_rate, alpha=optim_alpha, eps=optim_eps)
+        else:
+            # The fused kernel makes Adam's step several times cheaper on CPU for these small tensors.
+            self.optimizer = th.optim.Adam(self.params, lr=learning_rate, fused=True)
         self.reward_rms = RunningMeanStd(shape=()) if standardise_rewards else None
         self.n_updates = 0
         self.last_target_update_episode = 0

@@ -24,26 +24,42 @@ class QMixer(nn.Module):
     QMIX's monotonic mixer: a two-layer network over the agent utilities whose weights a hypernetwork
     produces from the global state, made non-negative by ``abs`` so that ``dQ_tot/dQ_i >= 0``.
 
-    ``Q_tot = |W2(s)|^T ELU(|W1(s)|^T Q + b1(s)) + V(s)``, with ``W1`` and ``W2`` from 2-layer hypernetworks,
-    ``b1`` from one linear layer and the state value ``V(s)`` from a 2-layer network (the pymarl layout).
+    ``Q_tot = |W2(s)|^T ELU(|W1(s)|^T Q + b1(s)) + V(s)``, with ``W1`` and ``W2`` from hypernetworks of one or
+    two layers, ``b1`` from one linear layer and the state value ``V(s)`` from a 2-layer network (the pymarl
+    layout).
 
     :param n_agents: Number of agent utilities mixed.
     :param state_dim: Size of the global state.
     :param embed_dim: Width of the mixing layer (32 in pymarl/epymarl).
-    :param hypernet_hidden_dim: Hidden width of the weight hypernetworks (64 in pymarl/epymarl).
+    :param hypernet_hidden_dim: Hidden width of the 2-layer weight hypernetworks (64 in pymarl/epymarl).
+    :param hypernet_layers: 2 (pymarl's ``qmix.yaml``, epymarl) or 1 (one linear layer each: pymarl's default,
+        which ``qmix_beta.yaml`` keeps by not setting ``hypernet_layers``).
     """
 
-    def __init__(self, n_agents: int, state_dim: int, embed_dim: int = 32, hypernet_hidden_dim: int = 64) -> None:
+    def __init__(
+        self,
+        n_agents: int,
+        state_dim: int,
+        embed_dim: int = 32,
+        hypernet_hidden_dim: int = 64,
+        hypernet_layers: int = 2,
+    ) -> None:
         super().__init__()
+        if hypernet_layers not in (1, 2):
+            raise ValueError(f"QMixer hypernet_layers must be 1 or 2, got {hypernet_layers!r}")
         self.n_agents = n_agents
         self.state_dim = state_dim
         self.embed_dim = embed_dim
-        self.hyper_w1 = nn.Sequential(
-            nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, embed_dim * n_agents)
-        )
-        self.hyper_w2 = nn.Sequential(
-            nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, embed_dim)
-        )
+
+        def hypernetwork(out_dim: int) -> nn.Module:
+            if hypernet_layers == 1:
+                return nn.Linear(state_dim, out_dim)
+            return nn.Sequential(
+                nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, out_dim)
+            )
+
+        self.hyper_w1 = hypernetwork(embed_dim * n_agents)
+        self.hyper_w2 = hypernetwork(embed_dim)
         self.hyper_b1 = nn.Linear(state_dim, embed_dim)
         self.value = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
 
