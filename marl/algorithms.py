@@ -91,6 +91,8 @@ class MultiAgentAlgorithm(ABC):
     :param optimizer: ``"adam"`` (epymarl's, default) or ``"rmsprop"`` (the original pymarl's).
     :param optim_alpha: RMSprop's smoothing constant (pymarl: 0.99); unused by Adam.
     :param optim_eps: RMSprop's epsilon (pymarl: 1e-5); unused by Adam.
+    :param gradient_steps: Gradient steps (each on a freshly sampled batch) every time training is due (1, as
+        pymarl and epymarl; ``n_envs`` keeps the updates per env step of a single env with ``n_envs`` envs).
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -131,6 +133,7 @@ class MultiAgentAlgorithm(ABC):
         optimizer: str = "adam",
         optim_alpha: float = 0.99,
         optim_eps: float = 1e-5,
+        gradient_steps: int = 1,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -147,6 +150,7 @@ class MultiAgentAlgorithm(ABC):
         ):
             _check_int(name, value, minimum)
         _check_int("train_every_episodes", train_every_episodes, 1, allow_none=True)
+        _check_int("gradient_steps", gradient_steps, 1)
         _check_float("learning_rate", learning_rate, 0.0, math.inf, low_open=True)
         _check_float("max_grad_norm", max_grad_norm, 0.0, math.inf, low_open=True)
         if optimizer not in OPTIMIZERS:
@@ -195,6 +199,7 @@ class MultiAgentAlgorithm(ABC):
         self.optim_eps = optim_eps
         self.learning_starts = learning_starts
         self.train_every_episodes = train_every_episodes
+        self.gradient_steps = gradient_steps
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -334,7 +339,8 @@ class MultiAgentAlgorithm(ABC):
             if not continue_training:
                 break
             if n_episodes >= train_every and self._can_train():
-                self.train()
+                for _ in range(self.gradient_steps):
+                    self.train()
         callback.on_training_end()
         return self
 
@@ -504,6 +510,7 @@ class MultiAgentAlgorithm(ABC):
             "max_grad_norm": self.max_grad_norm,
             "learning_starts": self.learning_starts,
             "train_every_episodes": self.train_every_episodes,
+            "gradient_steps": self.gradient_steps,
             "tensorboard_log": self.tensorboard_log,
             "verbose": self.verbose,
             "prompt": self.prompt,

@@ -217,3 +217,13 @@ def test_the_single_agent_vec_env_checks_its_task_and_seeds():
     env._seeds = [4, 9]
     with pytest.raises(ValueError, match="seeds env b with s \\+ b"):
         env.reset()
+
+
+def test_gradient_steps_multiply_the_updates_of_each_training_round():
+    one = QMIX("spread-3", seed=0, n_envs=4, batch_size=4, hidden_dim=8)
+    four = QMIX("spread-3", seed=0, n_envs=4, batch_size=4, hidden_dim=8, gradient_steps=4)
+    one.learn(400)
+    four.learn(400)
+    assert one.learner.n_updates > 0 and four.learner.n_updates == 4 * one.learner.n_updates
+    with pytest.raises(ValueError, match="gradient_steps"):
+        QMIX("spread-3", gradient_steps=0)

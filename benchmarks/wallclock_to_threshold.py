@@ -1,0 +1,106 @@
+"""
+Steps and wall-clock to the spread-3 threshold for plain QMIX with 1, 8 and 32 envs side by side (issue 12).
+
+More envs per step means fewer gradient steps per env step (one per rollout of ``n_envs`` episodes, as
+pymarl's parallel runner); ``gradient_steps`` restores them. Each configuration is trained by ``marl train``
+(one thread) for every seed, two processes at a time; the threshold is 90 % of the way from the random policy
+(-79.24, the committed results' figure) to the n_envs 1 mpe2 run's final seed-mean return; wall-clock to
+threshold is the seed-mean elapsed training time (``time/time_elapsed``, interpolated) at the first evaluation
+where the seed-mean return reaches it. Evaluation time (20 episodes every 2500 steps) is included.
+
+::
+
+    python benchmarks/wallclock_to_threshold.py --out /tmp/wallclock [--seeds 0 1 2] [-n 50000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from marl.run_folder import read_evaluations, read_progress
+
+RANDOM_RETURN = -79.24  # spread-3, 200 uniform-random episodes (results/quick/random_policy.json)
+CONFIGS = [  # (label, n_envs, env_backend, gradient_steps)
+    ("n_envs 1, mpe2", 1, "mpe2", 1),
+    ("n_envs 8, vector", 8, "vector", 1),
+    ("n_envs 8, vector, 8 grad steps", 8, "vector", 8),
+    ("n_envs 32, vector, 8 grad steps", 32, "vector", 8),
+    ("n_envs 32, vector, 32 grad steps", 32, "vector", 32),
+]
+
+
+def train(out: Path, label: str, n_envs: int, backend: str, grad_steps: int, seed: int, steps: int) -> Path:
+    """Train one run (skipped when its folder already has evaluations up to ``steps``); :return: its folder."""
+    root = out / label.replace(", ", "_").replace(" ", "-") / f"seed{seed}"
+    folders = sorted(root.glob("qmix/spread-3_*"))
+    done = folders and (e := read_evaluations(folders[-1])) is not None and e.timesteps[-1] >= steps
+    if not done:
+        params = [f"env_backend:{backend}", f"gradient_steps:{grad_steps}"]
+        command = [sys.executable, "-m", "marl", "train", "--algo", "qmix", "--env", "spread-3", "--seed", str(seed)]
+        command += ["-n", str(steps), "--n-envs", str(n_envs), "-f", str(root), "--eval-freq", "2500"]
+        command += ["--eval-episodes", "20", "--save-freq", "0", "--num-threads", "1", "--params", *params]
+        env = {**os.environ, "OMP_NUM_THREADS": "1"}
+        subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL)
+        folders = sorted(root.glob("qmix/spread-3_*"))
+    return folders[-1]
+
+
+def curves(folders: list[Path]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:return: Evaluation steps, seed-mean return and seed-mean elapsed seconds at those steps."""
+    returns, seconds = [], []
+    for folder in folders:
+        evaluations = read_evaluations(folder)
+        progress = read_progress(folder)
+        known = ~np.isnan(progress["time/time_elapsed"])
+        elapsed = np.interp(
+            evaluations.timesteps, progress["time/total_timesteps"][known], progress["time/time_elapsed"][known]
+        )
+        returns.append(evaluations.results.mean(axis=1))
+        seconds.append(elapsed)
+    steps = read_evaluations(folders[0]).timesteps
+    return steps, np.mean(returns, axis=0), np.mean(seconds, axis=0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("-n", "--steps", type=int, default=50_000)
+    parser.add_argument("--jobs", type=int, default=2)
+    args = parser.parse_args()
+    load_before = os.getloadavg()
+    start = time.perf_counter()
+    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
+        futures = {
+            (config[0], seed): pool.submit(train, args.out, *config, seed, args.steps)
+            for config in CONFIGS
+            for seed in args.seeds
+        }
+        folders = {key: future.result() for key, future in futures.items()}
+    results = {label: curves([folders[(label, s)] for s in args.seeds]) for label, *_ in CONFIGS}
+    _, reference, _ = results[CONFIGS[0][0]]
+    threshold = RANDOM_RETURN + 0.9 * (reference[-1] - RANDOM_RETURN)
+    print(
+        f"plain QMIX, spread-3, seeds {args.seeds}, {args.steps} steps; threshold {threshold:.2f}; "
+        f"load {load_before[0]:.1f} before, {os.getloadavg()[0]:.1f} after; {time.perf_counter() - start:.0f} s"
+    )
+    print("| configuration | steps to threshold | wall-clock to threshold (s) | final return | total wall (s) |")
+    print("|---|---:|---:|---:|---:|")
+    for label, *_ in CONFIGS:
+        steps, mean, seconds = results[label]
+        reached = np.flatnonzero(mean >= threshold)
+        hit_steps = f"{steps[reached[0]] / 1000:g}k" if len(reached) else "not reached"
+        hit_time = f"{seconds[reached[0]]:.1f}" if len(reached) else "-"
+        print(f"| {label} | {hit_steps} | {hit_time} | {mean[-1]:.1f} | {seconds[-1]:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
