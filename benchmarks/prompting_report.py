@@ -72,10 +72,16 @@ def seed_steps(runs: Sequence[RunData], target: float) -> tuple[tuple[float, flo
     return mean_std(np.array(steps)), len(steps)
 
 
-def held_out_accuracy(runs: Sequence[RunData], results: Path) -> tuple[float, float] | None:
-    """:return: Mean ± std over the runs of their predictor's action accuracy on held-out good routes, if scored."""
+def held_out_scores(results: Path) -> dict[str, dict[str, float]]:
+    """:return: ``predictor_held_out.py``'s scores by run folder (relative to ``results``), empty if not run."""
     path = results / HELD_OUT_FILE
-    scores = json.loads(path.read_text()) if path.is_file() else {}
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def held_out_accuracy(
+    runs: Sequence[RunData], results: Path, scores: dict[str, dict[str, float]]
+) -> tuple[float, float] | None:
+    """:return: Mean ± std over the runs of their predictor's action accuracy on held-out good routes, if scored."""
     values = []
     for run in runs:
         key = str(Path(run.eval_curve.folder).resolve().relative_to(results.resolve()))
@@ -84,8 +90,15 @@ def held_out_accuracy(runs: Sequence[RunData], results: Path) -> tuple[float, fl
     return mean_std(np.array(values))
 
 
-def row_of(name: str, runs: Sequence[RunData], report: Report, target: float | None, steps: Sequence[int]) -> dict:
-    """:return: The table's figures for one hypothesis."""
+def row_of(
+    name: str,
+    runs: Sequence[RunData],
+    report: Report,
+    target: float | None,
+    scores: dict[str, dict[str, float]],
+) -> dict[str, Any]:
+    """:return: The table's figures for one hypothesis (``scores``: :func:`held_out_scores`)."""
+    steps = report.profile.report_steps
     curve = seed_curve([run.eval_curve for run in runs])
     mean_curve_steps = None if curve is None or target is None else first_step_reaching(curve, target)
     per_seed, reached = seed_steps(runs, target) if target is not None else (None, 0)
@@ -100,24 +113,24 @@ def row_of(name: str, runs: Sequence[RunData], report: Report, target: float | N
         "prompted_return": report.diagnostic(runs, PROMPTED_RETURN, "mean"),
         "train_return": report.diagnostic(runs, TRAIN_RETURN, "mean"),
         "predictor_acc": report.diagnostic(runs, "prompt/predictor_acc", "final"),
-        "held_out_acc": held_out_accuracy(runs, report.results),
+        "held_out_acc": held_out_accuracy(runs, report.results, scores),
         "curve": None if curve is None else curve.to_dict(),
     }
 
 
-def hypothesis_rows(report: Report, results: Path) -> tuple[list[dict[str, Any]], float | None, str, str]:
+def hypothesis_rows(report: Report) -> tuple[list[dict[str, Any]], float | None, str, str]:
     """:return: The rows, the threshold, and the task and algorithm they are about."""
-    ablations = report.profile.ablations
+    ablations, results = report.profile.ablations, report.results
     task, algo = ablations[0].task, ablations[0].algo
     target = report.threshold(task, algo)
-    steps = report.profile.report_steps
+    scores = held_out_scores(results)
     plain = report.method_runs(task, algo, PROMPT_NONE)
-    rows = [row_of(f"{algo.upper()} (plain)", plain, report, target, steps)]
+    rows = [row_of(f"{algo.upper()} (plain)", plain, report, target, scores)]
     seen: set[tuple[str, ...]] = {tuple(run.spec.run_id for run in plain)}
     for prompt in report.prompts_of(task):
         runs = report.method_runs(task, algo, prompt)
         if prompt != PROMPT_NONE and runs:
-            rows.append(row_of(f"{algo.upper()}+{prompt} (paper preset)", runs, report, target, steps))
+            rows.append(row_of(f"{algo.upper()}+{prompt} (paper preset)", runs, report, target, scores))
             seen.add(tuple(run.spec.run_id for run in runs))
     for ablation in ablations:
         for value, ids in report.plan.ablations[ablation.name]:
@@ -127,14 +140,16 @@ def hypothesis_rows(report: Report, results: Path) -> tuple[list[dict[str, Any]]
             if key in seen or not runs:
                 continue  # the paper preset's runs, shared by every ablation, are listed once
             seen.add(key)
-            rows.append(row_of(label, runs, report, target, steps))
+            rows.append(row_of(label, runs, report, target, scores))
     oracle = oracle_runs(results)
     if oracle:
-        rows.append(row_of("oracle tree (routes of a trained plain QMIX)", oracle, report, target, steps))
-    for variant in sorted(p.name for p in (results / "oracle").glob("*") if p.is_dir() and p.name != "source"):
-        runs = oracle_runs(results, variant) if not variant.startswith("seed") else []
+        rows.append(row_of("oracle tree (routes of a trained plain QMIX)", oracle, report, target, scores))
+    # Variant folders sit beside the paper preset's seed folders and the trained source.
+    variants = (p.name for p in (results / "oracle").glob("*") if p.is_dir() and p.name != "source")
+    for variant in sorted(v for v in variants if not v.startswith("seed")):
+        runs = oracle_runs(results, variant)
         if runs:
-            rows.append(row_of(f"oracle tree, {variant}", runs, report, target, steps))
+            rows.append(row_of(f"oracle tree, {variant}", runs, report, target, scores))
     return rows, target, task, algo
 
 
@@ -186,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--partial", action="store_true", help="also use runs that have not finished")
     args = parser.parse_args(argv)
     report = Report(args.results, partial=args.partial)
-    rows, target, task, algo = hypothesis_rows(report, args.results)
+    rows, target, task, algo = hypothesis_rows(report)
     steps = report.profile.report_steps
     goal = NO_VALUE if target is None else f"{target:.2f}"
     seeds = sorted({s for a in report.profile.ablations for s in a.seeds})
