@@ -46,6 +46,8 @@ class Prompter(Protocol):
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
+    def guidance(self, obs: np.ndarray) -> dict[str, np.ndarray]: ...
+
     def observe(self, next_obs: np.ndarray) -> None: ...
 
     def episode_start(self, env_mask: np.ndarray | None = None) -> None: ...
@@ -191,10 +193,7 @@ class ParallelRunner:
             prompted, in_control = self.prompter.act(self.obs)
             actions[in_control] = prompted[in_control]
             return actions
-        prompted, in_control = self.prompter.act(self.obs)
-        guide = np.where(in_control[:, None], prompted, -1)
-        role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
-        return self.controller.select_actions(q_values, epsilon, rng, **{role: guide})
+        return self.controller.select_actions(q_values, epsilon, rng, **self.prompter.guidance(self.obs))
 
     def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
         """

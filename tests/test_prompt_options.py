@@ -257,3 +257,15 @@ def test_calibration_travels_with_the_prompter_state_and_to_evaluation():
     assert prompter.for_evaluation(3).switch.calibration is prompter.switch.calibration
     with pytest.raises(ValueError, match="positive scales"):
         SwitchCalibration(np.zeros(4), 1.0)
+
+
+@pytest.mark.parametrize(("style", "role"), [("explore", "exploration_actions"), ("greedy", "greedy_actions")])
+def test_guidance_names_the_selection_keyword_and_marks_envs_out_of_control(style, role):
+    prompter = active_prompter(4, prompt_style=style)
+    prompter.episode_start()
+    prompter.switch.in_control[[1, 3]] = False
+    guidance = prompter.guidance(np.zeros((4, 2, 3), dtype=np.float32))
+    assert list(guidance) == [role] and guidance[role].shape == (4, 2)
+    assert (guidance[role][[1, 3]] == -1).all() and (guidance[role][[0, 2]] >= 0).all()
+    with pytest.raises(ValueError, match="not 'prefix'"):
+        active_prompter(4).guidance(np.zeros((4, 2, 3), dtype=np.float32))

@@ -99,10 +99,8 @@ class PromptedDRQN(DRQN):
         if starts.any():
             self.prompter.episode_start(starts)
         if self.prompter.prompt_style != "prefix":
-            prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
-            guide = np.where(in_control, prompted[:, 0], -1)
-            role = "exploration_actions" if self.prompter.prompt_style == "explore" else "greedy_actions"
-            actions = self._epsilon_greedy(learning_starts, **{role: guide})
+            guidance = self.prompter.guidance(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
+            actions = self._epsilon_greedy(learning_starts, **{role: guide[:, 0] for role, guide in guidance.items()})
             return actions, actions
         actions, _ = super()._sample_action(learning_starts, action_noise, n_envs)
         prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]

@@ -199,6 +199,20 @@ class ContextualPrompter:
         self._prompted_steps += control
         return actions, control
 
+    def guidance(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """
+        The predictor's actions as the learner's epsilon-greedy selection takes them (``prompt_style`` ``"explore"``
+        or ``"greedy"``): one keyword, ``exploration_actions`` or ``greedy_actions``, mapped to ``[n_envs,
+        n_agents]`` actions, ``-1`` where the predictor is not in control.
+
+        :param obs: ``[n_envs, n_agents, obs_dim]`` current observations.
+        """
+        if self.prompt_style == "prefix":
+            raise ValueError("ContextualPrompter.guidance is for prompt_style 'explore' or 'greedy', not 'prefix'")
+        prompted, in_control = self.act(obs)
+        role = "exploration_actions" if self.prompt_style == "explore" else "greedy_actions"
+        return {role: np.where(in_control[:, None], prompted, -1)}
+
     def observe(self, next_obs: np.ndarray) -> None:
         """
         Compare the real next observations with the predicted ones (Eq. 12) for the prompted envs.
