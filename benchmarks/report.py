@@ -912,7 +912,7 @@ class Report:
             + f". Every run: {format_steps(profile.budget)} env steps, seeds {seeds} (main grid), greedy evaluation of "
             f"the utility policy (no predictor) every {format_steps(profile.eval_freq)} steps on separate eval envs, "
             f"{profile.eval_episodes} episodes per point; plain and prompted runs share every hyperparameter of "
-            f"`zoo_configs/<algo>.yml`.{grid_time}\n",
+            f"`zoo_configs/{profile.conf + '/' if profile.conf else ''}<algo>.yml`.{grid_time}\n",
             self._single_agent_note(),
             "Mean ± std over seeds. The random policy's return is measured here "
             f"({profile.random_episodes} uniform-random episodes per task, `{RANDOM_FILE}`).\n",

@@ -278,6 +278,8 @@ class Profile:
     :param params: ``--params`` for every run, plain and prompted alike.
     :param ablations: The ablation grids.
     :param single_agent: The single-agent comparison, if the profile has one.
+    :param conf: A folder of ``zoo_configs`` whose ``<algo>.yml`` every multi-agent run trains with (e.g.
+        ``paper-era``); empty: ``zoo_configs/<algo>.yml``.
     """
 
     name: str
@@ -294,9 +296,10 @@ class Profile:
     params: dict[str, Any] = field(default_factory=dict)
     ablations: tuple[Ablation, ...] = ()
     single_agent: SingleAgentGrid | None = None
+    conf: str = ""
 
     REQUIRED = ("name", "budget", "seeds", "algos", "prompts", "tasks", "eval_freq", "eval_episodes", "save_freq")
-    OPTIONAL = ("report_steps", "random_episodes", "params", "ablations", "single_agent")
+    OPTIONAL = ("report_steps", "random_episodes", "params", "ablations", "single_agent", "conf")
 
     @property
     def all_tasks(self) -> tuple[str, ...]:
@@ -343,11 +346,16 @@ class Profile:
         seeds = _int_list(data["seeds"], f"{source}: seeds")
         tasks = _task_list(data["tasks"], f"{source}: tasks")
         single_agent = data.get("single_agent")
+        conf = str(data.get("conf") or "")
+        algos = _choice_list(data["algos"], list(ALGOS), f"{source}: algos")
+        for algo in algos:
+            if not (ZOO_CONFIG_DIR / zoo_config(algo, conf)).is_file():
+                raise ValueError(f"{source}: conf {conf!r} has no {algo}.yml (looked for {zoo_config(algo, conf)})")
         return cls(
             name=str(data["name"]),
             budget=budget,
             seeds=seeds,
-            algos=_choice_list(data["algos"], list(ALGOS), f"{source}: algos"),
+            algos=algos,
             prompts=_choice_list(data["prompts"], PROMPTS, f"{source}: prompts"),
             tasks=tasks,
             eval_freq=_positive_int(data["eval_freq"], f"{source}: eval_freq"),
@@ -360,6 +368,7 @@ class Profile:
             single_agent=None
             if single_agent is None
             else SingleAgentGrid.from_dict(single_agent, seeds, params, tasks, source),
+            conf=conf,
         )
 
     def with_budget(self, budget: int) -> Profile:
@@ -374,6 +383,8 @@ class Profile:
         data["ablations"] = {a["name"]: {k: a[k] for k in Ablation.KEYS} for a in data["ablations"]}
         if data["single_agent"] is None:
             del data["single_agent"]  # the plan of a profile without one reads as before
+        if not data["conf"]:
+            del data["conf"]
         return json.loads(json.dumps(data))
 
 
@@ -424,6 +435,7 @@ class RunSpec:
     :param save_freq: Env steps between checkpoints.
     :param params: ``--params`` overrides, in order; a multi-agent run's always name its ``env_backend`` (in a
         plan written before the option existed, a run without one reads as ``env_backend: mpe2``).
+    :param conf: The folder of ``zoo_configs`` its zoo config is in (see :class:`Profile`); empty: the top one.
     """
 
     run_id: str
@@ -436,6 +448,7 @@ class RunSpec:
     eval_episodes: int
     save_freq: int
     params: tuple[tuple[str, Any], ...] = ()
+    conf: str = ""
 
     @property
     def root(self) -> Path:
@@ -453,7 +466,8 @@ class RunSpec:
         :return: ``marl`` arguments that start this run.
         """
         args = ["train", "--algo", self.algo, "--env", self.task, "--prompt", self.prompt, "--seed", str(self.seed)]
-        args += ["-n", str(self.budget), "-f", str(results / self.root), "--conf", str(zoo_config(self.algo))]
+        conf = Path("zoo_configs") / zoo_config(self.algo, self.conf)
+        args += ["-n", str(self.budget), "-f", str(results / self.root), "--conf", str(conf)]
         args += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
         args += ["--save-freq", str(self.save_freq)]
         if self.params:
@@ -461,8 +475,11 @@ class RunSpec:
         return args
 
     def to_dict(self) -> dict[str, Any]:
-        """:return: A JSON-able mapping (``params`` as a mapping)."""
-        return {**asdict(self), "params": dict(self.params)}
+        """:return: A JSON-able mapping (``params`` as a mapping; no ``conf`` for the top-level configs)."""
+        data = {**asdict(self), "params": dict(self.params)}
+        if not self.conf:
+            del data["conf"]
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
@@ -527,12 +544,18 @@ def method_label(algo: str, prompt: str) -> str:
     return algo.upper() + ("" if prompt == PROMPT_NONE else f"+{prompt}")
 
 
-def zoo_config(algo: str) -> Path:
-    """:return: The algorithm's zoo config, relative to the repository root (where runs are started)."""
-    return Path("zoo_configs") / f"{algo}.yml"
+def zoo_config(algo: str, conf: str = "") -> Path:
+    """
+    :param algo: Algorithm.
+    :param conf: A folder of ``zoo_configs`` (see :class:`Profile`); empty: the top one.
+    :return: The algorithm's zoo config, relative to ``zoo_configs``.
+    """
+    return Path(conf) / f"{algo}.yml"
 
 
-def resolved_hyperparameters(algo: str, prompt: str, task: str, params: Sequence[tuple[str, Any]]) -> dict[str, Any]:
+def resolved_hyperparameters(
+    algo: str, prompt: str, task: str, params: Sequence[tuple[str, Any]], conf: str = ""
+) -> dict[str, Any]:
     """
     The hyperparameters ``marl train`` would use, to validate a run before launching it and to tell which
     ablation variants are the main grid's own runs.
@@ -541,17 +564,18 @@ def resolved_hyperparameters(algo: str, prompt: str, task: str, params: Sequence
     :param prompt: Prompt mode.
     :param task: Task id.
     :param params: ``--params`` overrides.
+    :param conf: The folder of ``zoo_configs`` the zoo config is in; empty: the top one.
     :return: Constructor arguments, with the full ``prompt_config`` for prompted runs and none for plain ones.
     """
     overrides = parse_params([f"{key}:{format_param_value(value)}" for key, value in params])
-    hyperparameters, _ = run_hyperparameters(algo, task, prompt, REPO_ROOT / zoo_config(algo), overrides)
+    hyperparameters, _ = run_hyperparameters(algo, task, prompt, ZOO_CONFIG_DIR / zoo_config(algo, conf), overrides)
     return hyperparameters
 
 
 @functools.cache
-def zoo_env_backend(algo: str, task: str) -> str:
+def zoo_env_backend(algo: str, task: str, conf: str = "") -> str:
     """:return: The ``env_backend`` that ``marl train --algo algo --env task`` uses without ``--params``."""
-    return resolved_hyperparameters(algo, PROMPT_NONE, task, ())[ENV_BACKEND]
+    return resolved_hyperparameters(algo, PROMPT_NONE, task, (), conf)[ENV_BACKEND]
 
 
 def expand(profile: Profile) -> Plan:
@@ -566,15 +590,19 @@ def expand(profile: Profile) -> Plan:
     """
     runs: dict[str, RunSpec] = {}
 
+    def conf_of(algo: str) -> str:
+        return profile.conf if algo in ALGOS else ""  # the single-agent grid keeps zoo_configs/<algo>.yml
+
     def spec(algo: str, prompt: str, task: str, seed: int, extra: tuple[tuple[str, Any], ...], slug: str) -> RunSpec:
         group = run_group_folder("", algo, prompt).as_posix()
         run_id = "/".join(part for part in (group, task, slug, f"seed{seed}") if part)
         params = tuple(profile.params_of(task).items()) + extra
+        conf = conf_of(algo)
         if algo in ALGOS and ENV_BACKEND not in dict(params):
-            params += ((ENV_BACKEND, zoo_env_backend(algo, task)),)
+            params += ((ENV_BACKEND, zoo_env_backend(algo, task, conf)),)
         new = RunSpec(
             run_id, algo, prompt, task, seed, profile.budget, profile.eval_freq, profile.eval_episodes,
-            profile.save_freq, params,
+            profile.save_freq, params, conf,
         )  # fmt: skip
         return runs.setdefault(run_id, new)
 
@@ -583,7 +611,7 @@ def expand(profile: Profile) -> Plan:
         algos, prompts, seeds = profile.grid_of(task)
         for algo in algos:
             try:  # a bad profile param fails before any run
-                resolved_hyperparameters(algo, PROMPT_NONE, task, tuple(profile.params_of(task).items()))
+                resolved_hyperparameters(algo, PROMPT_NONE, task, tuple(profile.params_of(task).items()), conf_of(algo))
             except ValueError as error:
                 grid = "params" if task in profile.tasks else "single_agent params (default: the profile's params)"
                 raise ValueError(
@@ -595,12 +623,14 @@ def expand(profile: Profile) -> Plan:
     ablations: dict[str, list[tuple[Any, list[str]]]] = {}
     for ablation in profile.ablations:
         common = tuple(profile.params_of(ablation.task).items())
-        base = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common)
+        conf = conf_of(ablation.algo)
+        base = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common, conf)
         variants = []
         for value in ablation.values:
             extra = ((ablation.param, value),)
             try:
-                same = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common + extra) == base
+                variant = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common + extra, conf)
+                same = variant == base
             except ValueError as error:
                 raise ValueError(f"ablation {ablation.name!r}, {ablation.param}={value!r}: {error}") from error
             slug = "" if same else f"{ablation.param}={format_param_value(value)}"

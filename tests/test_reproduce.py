@@ -82,6 +82,25 @@ def test_paper_profile_has_five_seeds_and_the_full_budget():
     assert plan.profile.report_steps == (5000, 50_000, 300_000, 700_000, 800_000)
 
 
+def test_paper_era_profile_trains_every_multi_agent_run_with_its_own_zoo_configs(tmp_path):
+    plan = reproduce.expand(reproduce.load_profile("paper-era"))
+    # 2 algos x 3 modes x 2 tasks x 3 seeds, and the preset `ours` as a fourth method (tree) for each pair.
+    assert len(plan.runs) == 36 + 12
+    assert {run.conf for run in plan.runs} == {"paper-era"}
+    ours = plan.run(dict(plan.ablations["ours_iql_reference5"])["ours"][0])
+    args = ours.train_args(tmp_path)
+    assert args[args.index("--conf") + 1] == str(Path("zoo_configs", "paper-era", "iql.yml"))
+    assert ours.params == (("prompt_config.preset", "ours"), ("env_backend", "vector"))
+    # The paper preset is the main grid's tree run, and the conf's values are what the runs resolve to.
+    assert dict(plan.ablations["ours_qmix_spread3"])["paper"] == plan.methods["spread-3/qmix/tree"]
+    resolved = reproduce.resolved_hyperparameters("qmix", "none", "spread-3", (), "paper-era")
+    assert (resolved["optimizer"], resolved["n_envs"], resolved["standardise_rewards"]) == ("rmsprop", 8, False)
+    # The conf travels through plan.json; a plan without one (every older one) reads as the top-level configs.
+    reproduce.write_plan(plan, tmp_path)
+    assert reproduce.load_plan(tmp_path) == plan
+    assert "conf" not in reproduce.expand(_profile()).to_dict()["runs"][0]
+
+
 def test_a_grown_profile_keeps_the_results_of_the_old_one(tmp_path, capsys):
     smaller = reproduce.expand(_profile())
     reproduce.write_plan(smaller, tmp_path)
@@ -122,6 +141,7 @@ def test_budget_override_keeps_report_steps_below_it():
         ({"seeds": [0, 0]}, "distinct integers"),
         ({"report_steps": [500, 2000]}, "report_steps must be <= the budget 1000"),
         ({"random_episodes": 20}, "random_episodes must be >= 100"),
+        ({"conf": "paper-eta"}, "conf 'paper-eta' has no qmix.yml"),
         ({"tasks": ["spread-3", "tig-3"]}, "tig"),
         ({"single_agent": {"algos": ["qmix"], "prompts": ["none"], "tasks": ["spread-1"]}}, "valid ones are ['drqn']"),
         ({"single_agent": {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-3"]}}, "'spread-1', 'tag-1'"),

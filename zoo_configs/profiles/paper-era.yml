@@ -1,0 +1,52 @@
+# The `paper-era` profile (issue 14): prompting against the baseline the paper compared with, pymarl's
+# qmix_beta / iql_beta settings (zoo_configs/paper-era/<algo>.yml, every value sourced there): 8 envs, one
+# RMSprop update per 8 episodes, no reward standardisation. Plain and prompted runs share everything but the
+# prompting; the paper's preset (tree, pool) and the prompting screen's `ours` (tree) are the prompted methods.
+#   python benchmarks/reproduce.py --profile paper-era --results results/paper-era --jobs 2
+#   python benchmarks/report.py --results results/paper-era --out docs/paper-era.md
+name: paper-era
+conf: paper-era
+budget: 300000
+seeds: [0, 1, 2]
+algos: [qmix, iql]
+prompts: [none, tree, pool]
+tasks: [spread-3, reference-5]
+eval_freq: 5000
+eval_episodes: 20
+save_freq: 50000
+report_steps: [5000, 50000, 100000, 300000]   # the paper's Table 1 columns are 5k / 50k / 300k
+random_episodes: 200
+
+ablations:
+  ours_qmix_spread3:
+    title: QMIX+tree with the prompting issue's preset `ours` on spread-3 (the fourth method)
+    algo: qmix
+    prompt: tree
+    task: spread-3
+    seeds: [0, 1, 2]
+    param: prompt_config.preset
+    values: [paper, ours]
+  ours_qmix_reference5:
+    title: QMIX+tree with the preset `ours` on reference-5 (the fourth method)
+    algo: qmix
+    prompt: tree
+    task: reference-5
+    seeds: [0, 1, 2]
+    param: prompt_config.preset
+    values: [paper, ours]
+  ours_iql_spread3:
+    title: IQL+tree with the preset `ours` on spread-3 (the fourth method)
+    algo: iql
+    prompt: tree
+    task: spread-3
+    seeds: [0, 1, 2]
+    param: prompt_config.preset
+    values: [paper, ours]
+  ours_iql_reference5:
+    title: IQL+tree with the preset `ours` on reference-5 (the fourth method)
+    algo: iql
+    prompt: tree
+    task: reference-5
+    seeds: [0, 1, 2]
+    param: prompt_config.preset
+    values: [paper, ours]
