@@ -35,6 +35,7 @@ from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.common.files import with_default_suffix, write_atomically
+from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
@@ -48,7 +49,7 @@ DEFAULT_ENV_BACKEND = "vector"
 LEGACY_ENV_BACKEND = "mpe2"
 
 
-class MultiAgentAlgorithm(ABC):
+class MultiAgentAlgorithm(ResumableTraining, ABC):
     """
     Value-based cooperative MARL with a parameter-shared recurrent agent network (the PyMARL recipe).
 
@@ -97,6 +98,8 @@ class MultiAgentAlgorithm(ABC):
 
     #: Registered subclasses by name, so that a saved model names its class.
     algorithms: ClassVar[dict[str, type[MultiAgentAlgorithm]]] = {}
+    #: The episode storage has its own checkpoint file (``save_replay_buffer``).
+    _training_state_detached = (*ResumableTraining._training_state_detached, "episode_storage")
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -374,7 +377,9 @@ class MultiAgentAlgorithm(ABC):
             callback = ConvertCallback(callback)
         if self.prompter is not None:
             # Paper Algorithm 1's lifecycle (build, insert, train the predictor, rebuild) rides along.
-            callback = CallbackList([MCT2Callback(verbose=self.verbose), callback])
+            self.prompt_callback = MCT2Callback(verbose=self.verbose, state=self._resumed_prompt_state)
+            self._resumed_prompt_state = None
+            callback = CallbackList([self.prompt_callback, callback])
         if progress_bar:
             callback = CallbackList([callback, ProgressBarCallback()])
         callback.init_callback(self)

@@ -23,6 +23,7 @@ import secrets
 import sys
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -52,6 +53,7 @@ from marl.run_folder import (
     prune_replay_buffers,
     read_evaluations,
     read_run_config,
+    restore_callback_state,
     truncate_progress,
     write_run_config,
 )
@@ -62,6 +64,7 @@ from marl.single_agent import (
     load_single_agent_model,
     make_single_agent_model,
     record_single_agent_episode,
+    single_agent_class,
     single_agent_eval_callback,
 )
 from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
@@ -433,9 +436,13 @@ def train_command(args: argparse.Namespace) -> int:
 
 def resume_run(args: argparse.Namespace) -> int:
     """
-    Continue the run in ``args.resume`` from its newest checkpoint, model and replay buffer, until its
-    ``n_timesteps``; ``progress.csv`` and ``evaluations.npz`` lose what was logged after that checkpoint
-    (it is replayed) and are then continued.
+    Continue the run in ``args.resume`` from its newest checkpoint until its ``n_timesteps``; ``progress.csv``
+    and ``evaluations.npz`` lose what was logged after that checkpoint (it is replayed) and are then continued.
+
+    A checkpoint with a training state (see :class:`~marl.run_folder.RunCheckpointCallback`) resumes exactly:
+    the evaluations and the final model are those of the uninterrupted run (on the device it was trained on).
+    One without (written before exact resume) resumes approximately, as it always did: the model and replay
+    buffer, with the training envs re-seeded from ``seed + num_timesteps``.
 
     :param args: The parsed ``marl train --resume FOLDER`` arguments.
     :return: The exit status.
@@ -451,16 +458,28 @@ def resume_run(args: argparse.Namespace) -> int:
     checkpoint = latest_checkpoint(folder)
     if checkpoint is None:
         raise FileNotFoundError(f"{folder} has no checkpoint with a replay buffer to resume from (see --save-freq)")
-    model = load_model(checkpoint.model, config, args.device or config.device, train=True)
-    model.load_replay_buffer(checkpoint.replay_buffer)
+    training_state: dict[str, Any] | None = None
+    if checkpoint.training_state is not None:
+        model_class = single_agent_class(config.algo, config.prompt) if config.algo in SINGLE_AGENT_ALGOS else None
+        model_class = model_class or ALGOS[config.algo]
+        model, training_state = model_class.load_training_state(checkpoint.training_state, checkpoint.replay_buffer)
+    else:
+        print(
+            f"marl: {checkpoint.model} has no training state (a checkpoint written before exact resume, or on a "
+            "second Ctrl-C): resuming approximately, from the model and replay buffer with re-seeded envs",
+            file=sys.stderr,
+        )
+        model = load_model(checkpoint.model, config, args.device or config.device, train=True)
+        model.load_replay_buffer(checkpoint.replay_buffer)
     # What was logged after the checkpoint is replayed now, so it goes.
     truncate_progress(folder, model.num_timesteps)
     evaluations = read_evaluations(folder)
     if evaluations is not None:
         evaluations.up_to(model.num_timesteps).save(folder)
     if args.verbose >= 1:
-        print(f"marl: resuming {folder} at step {model.num_timesteps} of {config.n_timesteps}")
-    return run_training(model, config, folder, args, resume=True)
+        exactly = "" if training_state is not None else " (approximately)"
+        print(f"marl: resuming {folder} at step {model.num_timesteps} of {config.n_timesteps}{exactly}")
+    return run_training(model, config, folder, args, resume=True, training_state=training_state)
 
 
 def load_model(path: Path, config: RunConfig, device: str, train: bool = False) -> Model:
@@ -481,25 +500,38 @@ def _calls(env_steps: int, n_envs: int) -> int:
     return max(env_steps // n_envs, 1)
 
 
-def run_training(model: Model, config: RunConfig, folder: Path, args: argparse.Namespace, resume: bool) -> int:
+def run_training(
+    model: Model,
+    config: RunConfig,
+    folder: Path,
+    args: argparse.Namespace,
+    resume: bool,
+    training_state: dict[str, Any] | None = None,
+) -> int:
     """
     Train ``model`` up to ``config.n_timesteps`` with the run's logger, checkpoints and evaluations.
 
-    On Ctrl-C a checkpoint is saved so that ``--resume`` continues from there.
+    On Ctrl-C a checkpoint is saved at the next loop boundary so that ``--resume`` continues from there exactly
+    (without checkpoints, or on a second Ctrl-C, the model and buffer are saved at once, for an approximate one).
 
     :param model: A new model, or one loaded from a checkpoint with its replay buffer.
     :param config: The run's settings.
     :param folder: The run folder.
     :param args: The ``marl train`` arguments (``verbose``, ``progress``).
     :param resume: Whether ``model`` continues the run (its counters, progress.csv and evaluations go on).
+    :param training_state: What ``load_training_state`` returned with ``model`` (an exact resume), else ``None``.
     :return: The exit status (130 when interrupted).
     """
     model.set_logger(configure_run_logger(folder, stdout=args.verbose >= 2, append=resume))
     # The learner installs the prompting lifecycle (MCT2Callback) itself.
     callbacks: list[BaseCallback] = [EpisodeCountCallback()]
     calls_done = model.num_timesteps // model.n_envs
+    checkpoints: RunCheckpointCallback | None = None
     if config.save_freq > 0:
-        callbacks.append(RunCheckpointCallback(folder, _calls(config.save_freq, model.n_envs), verbose=args.verbose))
+        resumed_rng = None if training_state is None else training_state["rng"]
+        save_freq = _calls(config.save_freq, model.n_envs)
+        checkpoints = RunCheckpointCallback(folder, save_freq, verbose=args.verbose, resumed_rng=resumed_rng)
+        callbacks.append(checkpoints)
     evaluation: MultiAgentEvalCallback | EvalCallback | None = None
     if config.eval_freq > 0 and config.algo in SINGLE_AGENT_ALGOS:
         evaluation = single_agent_eval_callback(config, folder, verbose=min(args.verbose, 1))
@@ -512,24 +544,31 @@ def run_training(model: Model, config: RunConfig, folder: Path, args: argparse.N
             verbose=min(args.verbose, 1),
         )
     if evaluation is not None:
-        _restore_evaluations(evaluation, folder)
+        if training_state is not None:
+            restore_callback_state(evaluation, training_state["callbacks"]["evaluation"])
+        else:
+            _restore_evaluations(evaluation, folder)
+        if checkpoints is not None:
+            checkpoints.track("evaluation", evaluation)
         callbacks.append(evaluation)
     for callback in callbacks:
         # A resumed run keeps counting calls where it stopped, so evaluations and checkpoints stay on its grid.
         callback.n_calls = calls_done
     start_steps, start_time = model.num_timesteps, time.perf_counter()
     try:
-        model.learn(
-            config.n_timesteps - model.num_timesteps,
-            callback=callbacks,
-            reset_num_timesteps=not resume,
-            progress_bar=args.progress,
-        )
+        with nullcontext() if checkpoints is None else checkpoints.deferring_interrupts():
+            model.learn(
+                config.n_timesteps - model.num_timesteps,
+                callback=callbacks,
+                reset_num_timesteps=not resume,
+                progress_bar=args.progress,
+            )
     except KeyboardInterrupt:
         model_path, buffer_path = checkpoint_paths(folder, model.num_timesteps)
-        model.save(model_path)
-        model.save_replay_buffer(buffer_path)
-        prune_replay_buffers(folder, keep=model.num_timesteps)
+        if checkpoints is None or checkpoints.interrupted_at is None:
+            model.save(model_path)
+            model.save_replay_buffer(buffer_path)
+            prune_replay_buffers(folder, keep=model.num_timesteps)
         print(
             f"marl: interrupted at step {model.num_timesteps}; saved {model_path}; "
             f"continue with: marl train --resume {folder}",

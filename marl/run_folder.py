@@ -4,25 +4,32 @@ The layout of one training run's folder, and reading and writing what is in it.
 ``<log_root>/<algo>[_<prompt>]/<env>_<k>/`` holds ``config.yml`` (:class:`RunConfig`), ``progress.csv`` and
 TensorBoard events (SB3's logger), ``evaluations.npz`` and ``best_model.zip`` (the evaluation callback),
 ``model.zip`` (the final model) and ``checkpoints/`` (``rl_model_<steps>_steps.zip`` and the replay buffer
-``rl_model_replay_buffer_<steps>_steps.pkl``, SB3's ``CheckpointCallback`` names).
+``rl_model_replay_buffer_<steps>_steps.pkl``, SB3's ``CheckpointCallback`` names, and the training state of an
+exact resume, ``rl_model_training_state_<steps>_steps.pkl``: see :class:`RunCheckpointCallback`).
 """
 
 from __future__ import annotations
 
+import copy
 import csv
 import os
 import re
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, KVWriter, Logger, make_output_format
 
 from marl.algorithms import LEGACY_ENV_BACKEND
+from sb3_ctx.common.resume import set_global_rng_state
 from sb3_ctx.common.zoo_config import load_yaml_file
 
 CONFIG_FILE = "config.yml"
@@ -42,6 +49,7 @@ ENV_BACKEND_ALGOS = ("qmix", "iql", "vdn")
 
 _MODEL_CHECKPOINT = re.compile(rf"{CHECKPOINT_PREFIX}_(\d+)_steps\.zip")
 _BUFFER_CHECKPOINT = re.compile(rf"{CHECKPOINT_PREFIX}_replay_buffer_(\d+)_steps\.pkl")
+_TRAINING_STATE_CHECKPOINT = re.compile(rf"{CHECKPOINT_PREFIX}_training_state_(\d+)_steps\.pkl")
 
 
 @dataclass
@@ -179,16 +187,19 @@ def read_run_config(folder: str | os.PathLike[str]) -> RunConfig:
 @dataclass(frozen=True)
 class Checkpoint:
     """
-    One resumable checkpoint: a model and the replay buffer saved at the same step.
+    One resumable checkpoint: a model and the replay buffer saved at the same step, and the training state
+    that makes the resume exact (``None`` for a checkpoint written before exact resume, or on a second Ctrl-C).
 
     :param timesteps: ``num_timesteps`` when it was saved.
     :param model: The model zip.
     :param replay_buffer: The replay buffer file.
+    :param training_state: The training state file (:mod:`sb3_ctx.common.resume`), or ``None``.
     """
 
     timesteps: int
     model: Path
     replay_buffer: Path
+    training_state: Path | None = None
 
 
 def checkpoint_paths(folder: str | os.PathLike[str], timesteps: int) -> tuple[Path, Path]:
@@ -198,6 +209,11 @@ def checkpoint_paths(folder: str | os.PathLike[str], timesteps: int) -> tuple[Pa
         directory / f"{CHECKPOINT_PREFIX}_{timesteps}_steps.zip",
         directory / f"{CHECKPOINT_PREFIX}_replay_buffer_{timesteps}_steps.pkl",
     )
+
+
+def training_state_path(folder: str | os.PathLike[str], timesteps: int) -> Path:
+    """:return: The training state path of a checkpoint at ``timesteps``."""
+    return Path(folder) / CHECKPOINT_DIR / f"{CHECKPOINT_PREFIX}_training_state_{timesteps}_steps.pkl"
 
 
 def _checkpoint_steps(directory: Path, pattern: re.Pattern[str]) -> set[int]:
@@ -214,7 +230,7 @@ def model_checkpoints(folder: str | os.PathLike[str]) -> list[tuple[int, Path]]:
 
 def latest_checkpoint(folder: str | os.PathLike[str]) -> Checkpoint | None:
     """
-    The newest checkpoint that has both its model and its replay buffer.
+    The newest checkpoint that has both its model and its replay buffer (with its training state if it has one).
 
     :param folder: The run folder.
     :return: The checkpoint, or ``None`` when there is none.
@@ -224,45 +240,146 @@ def latest_checkpoint(folder: str | os.PathLike[str]) -> Checkpoint | None:
     if not complete:
         return None
     steps = max(complete)
-    return Checkpoint(steps, *checkpoint_paths(folder, steps))
+    state = training_state_path(folder, steps)
+    return Checkpoint(steps, *checkpoint_paths(folder, steps), training_state=state if state.is_file() else None)
 
 
-class RunCheckpointCallback(CheckpointCallback):
+#: The evaluation callbacks' attributes that a checkpoint keeps (``MultiAgentEvalCallback`` and SB3's
+#: ``EvalCallback``): the evaluations so far and the best mean return, which decides the next ``best_model.zip``.
+EVALUATION_STATE = (
+    "evaluations_timesteps",
+    "evaluations_results",
+    "evaluations_length",
+    "evaluations_successes",
+    "_is_success_buffer",
+    "best_mean_reward",
+    "last_mean_reward",
+)
+
+
+def callback_state(callback: BaseCallback) -> dict[str, Any]:
+    """:return: A copy of the :data:`EVALUATION_STATE` attributes ``callback`` has."""
+    return {name: copy.deepcopy(getattr(callback, name)) for name in EVALUATION_STATE if hasattr(callback, name)}
+
+
+def restore_callback_state(callback: BaseCallback, state: dict[str, Any]) -> None:
+    """Set what :func:`callback_state` returned back on ``callback``."""
+    for name, value in state.items():
+        setattr(callback, name, copy.deepcopy(value))
+
+
+class RunCheckpointCallback(BaseCallback):
     """
-    SB3's ``CheckpointCallback`` with the replay buffer, into ``<run>/checkpoints``, keeping only the newest
-    replay buffer file: a full buffer is tens of MB, a model a few hundred kB, and resuming needs one buffer.
+    Checkpoints into ``<run>/checkpoints`` for an exact ``marl train --resume``: every ``save_freq`` calls a
+    checkpoint falls due and is written at the next loop boundary (the start of the next rollout, or the end of
+    training), so it is named by the steps played then. A checkpoint is the training state, the model and the
+    replay buffer (in that order, each atomically: the buffer completes it), and the newest replay buffer and
+    training state are the only ones kept: a full buffer is tens of MB, a model a few hundred kB.
+
+    The training state (:class:`~sb3_ctx.common.resume.ResumableTraining`) is the model object itself, with
+    its training envs (their generators and the episodes in progress), the exploration and batch-sampling
+    generators, the optimiser, the unfinished episodes of the buffer and the prompter (tree, pool, predictor,
+    switch); beside it the prompting lifecycle's state (``MCT2Callback``), the global generators (Python,
+    NumPy, torch), and the state of the callbacks given to :meth:`track` (the evaluations so far and the best
+    mean return). The episode count callback and the eval envs need nothing: the one reads the buffer, the
+    others are re-seeded at every evaluation.
+
+    Inside :meth:`deferring_interrupts`, Ctrl-C (SIGINT) also makes a checkpoint due, after which
+    ``KeyboardInterrupt`` is raised; a second Ctrl-C interrupts at once.
 
     :param folder: The run folder.
     :param save_freq: Save every this many calls (vectorised steps).
     :param verbose: 2 prints every save.
+    :param resumed_rng: The global generators of the training state a resumed run started from, restored when
+        training starts (after every other object of the run has been made).
     """
 
-    def __init__(self, folder: str | os.PathLike[str], save_freq: int, verbose: int = 0) -> None:
-        super().__init__(
-            save_freq,
-            str(Path(folder) / CHECKPOINT_DIR),
-            name_prefix=CHECKPOINT_PREFIX,
-            save_replay_buffer=True,
-            verbose=verbose,
-        )
+    def __init__(
+        self,
+        folder: str | os.PathLike[str],
+        save_freq: int,
+        verbose: int = 0,
+        resumed_rng: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(verbose)
+        self.folder = Path(folder)
+        self.save_freq = save_freq
+        self.resumed_rng = resumed_rng
+        #: Steps of the checkpoint saved on Ctrl-C, once it is.
+        self.interrupted_at: int | None = None
+        self._tracked: dict[str, BaseCallback] = {}
+        self._due = False
+        self._interrupt_requested = False
+
+    def track(self, name: str, callback: BaseCallback) -> None:
+        """Keep ``callback``'s :data:`EVALUATION_STATE` in every checkpoint, under ``name``."""
+        self._tracked[name] = callback
+
+    def _on_training_start(self) -> None:
+        if self.resumed_rng is not None:
+            set_global_rng_state(self.resumed_rng)
+            self.resumed_rng = None
 
     def _on_step(self) -> bool:
-        saving = self.n_calls % self.save_freq == 0
-        result = super()._on_step()
-        if saving:
-            prune_replay_buffers(Path(self.save_path).parent, keep=self.num_timesteps)
-        return result
+        if self.save_freq > 0 and self.n_calls % self.save_freq == 0:
+            self._due = True
+        return True
+
+    def _on_rollout_start(self) -> None:
+        if self._due or self._interrupt_requested:
+            self.save()
+        if self._interrupt_requested:
+            self.interrupted_at = self.model.num_timesteps
+            raise KeyboardInterrupt
+
+    def _on_training_end(self) -> None:
+        if self._due:
+            self.save()
+
+    def save(self) -> None:
+        """Write a checkpoint now (call it at a loop boundary) and delete the older buffers and training states."""
+        steps = self.model.num_timesteps
+        model_path, buffer_path = checkpoint_paths(self.folder, steps)
+        callbacks = {name: callback_state(callback) for name, callback in self._tracked.items()}
+        self.model.save_training_state(training_state_path(self.folder, steps), {"callbacks": callbacks})
+        self.model.save(model_path)
+        self.model.save_replay_buffer(buffer_path)
+        prune_replay_buffers(self.folder, keep=steps)
+        self._due = False
+        if self.verbose >= 2:
+            print(f"Saving model checkpoint to {model_path}")
+
+    @contextmanager
+    def deferring_interrupts(self) -> Iterator[None]:
+        """Within: the first SIGINT makes a checkpoint due at the next loop boundary instead of interrupting."""
+        if threading.current_thread() is not threading.main_thread():
+            yield  # signal handlers can only be set from the main thread
+            return
+        previous = signal.getsignal(signal.SIGINT)
+
+        def request_checkpoint(signum: int, frame: Any) -> None:
+            self._interrupt_requested = True
+            signal.signal(signal.SIGINT, previous)
+
+        signal.signal(signal.SIGINT, request_checkpoint)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
 
 def prune_replay_buffers(folder: str | os.PathLike[str], keep: int) -> None:
     """
-    Delete the run's checkpointed replay buffers except the one saved at ``keep`` steps.
+    Delete the run's checkpointed replay buffers and training states except those saved at ``keep`` steps.
 
     :param folder: The run folder.
-    :param keep: Timesteps of the buffer to keep.
+    :param keep: Timesteps of the checkpoint to keep.
     """
-    for steps in _checkpoint_steps(Path(folder) / CHECKPOINT_DIR, _BUFFER_CHECKPOINT) - {keep}:
+    directory = Path(folder) / CHECKPOINT_DIR
+    for steps in _checkpoint_steps(directory, _BUFFER_CHECKPOINT) - {keep}:
         checkpoint_paths(folder, steps)[1].unlink(missing_ok=True)
+    for steps in _checkpoint_steps(directory, _TRAINING_STATE_CHECKPOINT) - {keep}:
+        training_state_path(folder, steps).unlink(missing_ok=True)
 
 
 class EpisodeCountCallback(BaseCallback):

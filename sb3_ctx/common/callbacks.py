@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 from collections import deque
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -32,10 +34,28 @@ class MCT2Callback(BaseCallback):
     and with ``prompt_share < 1`` the epsilon-greedy episodes beside the prompted ones).
 
     :param verbose: Verbosity level (1 prints each build).
+    :param state: What :meth:`state_dict` returned at a checkpoint, to go on from there (exact resume) instead
+        of starting the lifecycle anew at the first step.
     """
 
-    def __init__(self, verbose: int = 0) -> None:
+    #: The attributes that carry the lifecycle from one step to the next (what a checkpoint keeps).
+    STATE_ATTRIBUTES = (
+        "_seen_episodes",
+        "_episodes_since_build",
+        "_last_train_step",
+        "_trained_since_build",
+        "_builds",
+        "_expansions",
+        "_ratios",
+        "_relays",
+        "_pending_returns",
+        "_returns_by_prompting",
+        "_rng",
+    )
+
+    def __init__(self, verbose: int = 0, state: dict[str, Any] | None = None) -> None:
         super().__init__(verbose)
+        self._resume_state = state
         self._seen_episodes = 0
         self._episodes_since_build = 0
         self._last_train_step = 0
@@ -63,7 +83,16 @@ class MCT2Callback(BaseCallback):
                 raise TypeError(f"MCT2Callback needs a model with a `{name}`; {type(self.model).__name__} has none")
         self._rng = np.random.default_rng(self.prompter.seed)
 
+    def state_dict(self) -> dict[str, Any]:
+        """:return: A copy of the lifecycle's counters, figures and generator (for a checkpoint)."""
+        return {name: copy.deepcopy(getattr(self, name)) for name in self.STATE_ATTRIBUTES}
+
     def _on_training_start(self) -> None:
+        if self._resume_state is not None:
+            for name in self.STATE_ATTRIBUTES:
+                setattr(self, name, copy.deepcopy(self._resume_state[name]))
+            self._resume_state = None
+            return
         # Episodes already stored (a resumed run) count as warm-up and are not inserted again.
         self._seen_episodes = self.storage.n_added
         self._last_train_step = self.num_timesteps

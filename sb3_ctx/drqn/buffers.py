@@ -115,6 +115,11 @@ class EpisodeSequenceBuffer(BaseBuffer):
         self._pending_length = np.zeros(self.n_envs, dtype=np.int64)
 
     @property
+    def unfinished_lengths(self) -> np.ndarray:
+        """Steps recorded so far of each env's unfinished episode (``[n_envs]``, not pickled: see ``__getstate__``)."""
+        return self._pending_length
+
+    @property
     def n_episodes(self) -> int:
         """Number of finished episodes stored."""
         return len(self.storage)

@@ -24,6 +24,7 @@ from torch.nn import functional as F
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.networks import RecurrentQNetwork
+from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.drqn.buffers import EpisodeSequenceBuffer
 from sb3_ctx.drqn.policies import GruQPolicy, check_drqn_spaces
 
@@ -32,7 +33,7 @@ SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
 LOSSES: dict[str, Any] = {"huber": F.smooth_l1_loss, "mse": F.mse_loss}
 
 
-class DRQN(OffPolicyAlgorithm):
+class DRQN(OffPolicyAlgorithm, ResumableTraining):
     """
     Deep Recurrent Q-Network (Hausknecht & Stone, 2015) with double Q-learning, on SB3's off-policy loop.
 
@@ -483,7 +484,17 @@ class DRQN(OffPolicyAlgorithm):
             raise ValueError(f"Could not load a {cls.__name__} model from {path!r}: {error}") from error
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "q_net", "q_net_target"]
+        return [*super()._excluded_save_params(), "q_net", "q_net_target", "prompt_callback", "_resumed_prompt_state"]
+
+    # The replay buffer has its own checkpoint file (``save_replay_buffer``), without the unfinished episodes'
+    # lengths, which the training state keeps.
+    _training_state_detached = (*ResumableTraining._training_state_detached, "replay_buffer")
+
+    def _training_state_extra(self) -> dict[str, Any]:
+        return {"unfinished_lengths": self.replay_buffer.unfinished_lengths.copy()}
+
+    def _restore_training_state_extra(self, extra: dict[str, Any]) -> None:
+        self.replay_buffer.unfinished_lengths[:] = extra["unfinished_lengths"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []

@@ -71,7 +71,9 @@ class PromptedDRQN(DRQN):
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         # The MCT² lifecycle runs first, then the user's callbacks (SB3 wraps lists and adds the progress bar).
-        callbacks: list[BaseCallback] = [MCT2Callback(verbose=self.verbose)]
+        self.prompt_callback = MCT2Callback(verbose=self.verbose, state=self._resumed_prompt_state)
+        self._resumed_prompt_state = None
+        callbacks: list[BaseCallback] = [self.prompt_callback]
         if isinstance(callback, list):
             callbacks.extend(callback)
         elif isinstance(callback, BaseCallback):

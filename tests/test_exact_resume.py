@@ -1,0 +1,190 @@
+"""Exact resume: a ``marl train`` process killed with SIGKILL and resumed gives the uninterrupted run's results."""
+
+from __future__ import annotations
+
+import copy
+import io
+import os
+import pickle
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+
+from marl import IQL, QMIX
+from marl.cli import main as run
+from marl.run_folder import EVALUATIONS_FILE, FINAL_MODEL_FILE, latest_checkpoint
+from sb3_ctx.common.callbacks import MCT2Callback
+from sb3_ctx.common.resume import _TrainingStatePickler, global_rng_state, set_global_rng_state
+from sb3_ctx.drqn import DRQN, PromptedDRQN
+from sb3_ctx.envs import make_vec_task
+from sb3_ctx.envs.vector import BACKENDS
+
+ROOT = Path(__file__).resolve().parents[1]
+PROMPT = ["prompt_config.warmup_episodes:4", "prompt_config.predictor_train_interval:100"]
+PROMPT += ["prompt_config.build_trajectories:8", "prompt_config.cluster_trajectories:8"]
+MULTI_AGENT = ["batch_size:4", "hidden_dim:16", "buffer_size:100"]
+# train_freq 4: the loop boundaries (where checkpoints are taken) fall inside episodes.
+SINGLE_AGENT = ["learning_starts:100", "batch_size:4", "buffer_size:2500", "policy_kwargs:{hidden_dim: 8}"]
+SINGLE_AGENT += ["train_freq:4"]
+
+
+def _assert_same_state(found, expected, name="state"):
+    """Nested state dicts equal, tensors bit for bit."""
+    if isinstance(expected, dict):
+        assert found.keys() == expected.keys(), name
+        for key in expected:
+            _assert_same_state(found[key], expected[key], f"{name}.{key}")
+    elif isinstance(expected, th.Tensor):
+        assert th.equal(found, expected), name
+    elif isinstance(expected, (list, tuple)):
+        assert len(found) == len(expected), name
+        for index, (a, b) in enumerate(zip(found, expected)):
+            _assert_same_state(a, b, f"{name}[{index}]")
+    else:
+        assert found == expected, name
+
+
+def _pickled(obj):
+    buffer = io.BytesIO()
+    _TrainingStatePickler(buffer).dump(obj)
+    return pickle.loads(buffer.getvalue())
+
+
+# ---- units: what a training state round-trips ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("task", ["spread-3", "tag-3", "reference-2"])
+def test_vec_task_state_round_trips_mid_episode(backend, task):
+    envs = make_vec_task(task, 2, backend=backend)
+    envs.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # past the first episode end: the generators have been drawn from after a reset
+        envs.step(rng.integers(envs.n_actions, size=(2, envs.n_agents)))
+    restored = _pickled(envs)
+    for _ in range(40):
+        actions = rng.integers(envs.n_actions, size=(2, envs.n_agents))
+        expected, found = envs.step(actions), restored.step(actions)
+        for a, b in zip(expected[:5], found[:5]):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_global_rng_state_round_trips():
+    state = global_rng_state()
+    drawn = (random.random(), np.random.rand(3), th.rand(3))
+    set_global_rng_state(_pickled(state))
+    assert random.random() == drawn[0]
+    np.testing.assert_array_equal(np.random.rand(3), drawn[1])
+    assert th.equal(th.rand(3), drawn[2])
+
+
+def test_model_training_state_continues_as_the_model(tmp_path):
+    model = IQL("spread-3", seed=2, n_envs=2, batch_size=4, hidden_dim=8, buffer_size=50, env_backend="mpe2")
+    model.learn(300)  # learn ends at a loop boundary
+    model.save_training_state(tmp_path / "state.pkl")
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    resumed, extra = IQL.load_training_state(tmp_path / "state.pkl", tmp_path / "buffer.pkl")
+    assert set(extra) == {"version", "rng"}
+    with pytest.raises(ValueError, match="not of a QMIX"):
+        QMIX.load_training_state(tmp_path / "state.pkl", tmp_path / "buffer.pkl")
+    model.learn(200, reset_num_timesteps=False)
+    set_global_rng_state(extra["rng"])  # what the checkpoint callback does when training starts
+    resumed.learn(200, reset_num_timesteps=False)
+    np.testing.assert_array_equal(resumed.runner.obs, model.runner.obs)
+    np.testing.assert_array_equal(resumed.episode_storage.obs, model.episode_storage.obs)
+    _assert_same_state(resumed.learner.state_dict(), model.learner.state_dict())
+
+
+def test_drqn_training_state_keeps_the_unfinished_episodes(tmp_path):
+    model = DRQN("spread-1", seed=0, learning_starts=20, batch_size=4, buffer_size=500, train_freq=4)
+    model.learn(50)  # 52 steps (rollouts of 4): the third episode is unfinished
+    model.save_training_state(tmp_path / "state.pkl")
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    resumed, extra = DRQN.load_training_state(tmp_path / "state.pkl", tmp_path / "buffer.pkl")
+    assert resumed.replay_buffer.unfinished_lengths.tolist() == [2] == [model.num_timesteps - 2 * 25]
+    model.learn(10, reset_num_timesteps=False)
+    set_global_rng_state(extra["rng"])  # exploration draws from NumPy's global generator
+    resumed.learn(10, reset_num_timesteps=False)
+    np.testing.assert_array_equal(resumed.replay_buffer.unfinished_lengths, model.replay_buffer.unfinished_lengths)
+    np.testing.assert_array_equal(resumed._last_obs, model._last_obs)
+
+
+def test_mct2_callback_state_is_what_it_resumes_from():
+    callback = MCT2Callback()
+    callback._builds, callback._seen_episodes = 3, 17
+    callback._ratios.extend([0.5, 1.0])
+    state = callback.state_dict()
+    callback._ratios.append(0.0)  # the state is a copy
+    resumed = MCT2Callback(state=_pickled(state))
+    resumed._on_training_start()  # restores instead of starting anew (it needs no model for that)
+    assert (resumed._builds, resumed._seen_episodes, list(resumed._ratios)) == (3, 17, [0.5, 1.0])
+    assert resumed._rng.random() == copy.deepcopy(state["_rng"]).random()
+
+
+# ---- a real process, killed -------------------------------------------------------------------------------------
+
+
+def _train_argv(root: Path, algo: str, env: str, prompt: str, params: list[str]) -> list[str]:
+    # Checkpoints every 150 steps (on the next loop boundary), the run goes on to 800: there is time to kill it.
+    argv = ["train", "--algo", algo, "--env", env, "--prompt", prompt, "--seed", "3", "-n", "800", "-f", str(root)]
+    argv += ["--eval-freq", "100", "--eval-episodes", "3", "--save-freq", "150", "--verbose", "0"]
+    return [*argv, "--params", *params]
+
+
+def _kill_after_a_checkpoint(argv: list[str], folder: Path) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    process = subprocess.Popen([sys.executable, "-m", "marl", *argv], cwd=ROOT, env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while (latest_checkpoint(folder) is None or latest_checkpoint(folder).training_state is None) and (
+            process.poll() is None and time.monotonic() < deadline
+        ):
+            time.sleep(0.01)
+        assert process.poll() is None, "the run ended before it could be killed; give it more steps"
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert not (folder / FINAL_MODEL_FILE).exists()
+
+
+def _model_state(folder: Path, algo: str, prompt: str) -> dict:
+    if algo == "drqn":
+        model = (DRQN if prompt == "none" else PromptedDRQN).load(folder / FINAL_MODEL_FILE)
+        return {"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
+    return {"qmix": QMIX, "iql": IQL}[algo].load(folder / FINAL_MODEL_FILE).learner.state_dict()
+
+
+VECTOR, MPE2 = "env_backend:vector", "env_backend:mpe2"
+CASES = [
+    pytest.param("qmix", "spread-3", "tree", [*MULTI_AGENT, *PROMPT, VECTOR], id="qmix-tree-vector"),
+    pytest.param("iql", "spread-3", "none", [*MULTI_AGENT, MPE2, "n_envs:2"], id="iql-mpe2"),
+    pytest.param("iql", "spread-3", "pool", [*MULTI_AGENT, *PROMPT, MPE2], id="iql-pool-mpe2", marks=pytest.mark.slow),
+    pytest.param("qmix", "spread-3", "none", [*MULTI_AGENT, VECTOR], id="qmix-vector", marks=pytest.mark.slow),
+    pytest.param("drqn", "spread-1", "none", SINGLE_AGENT, id="drqn", marks=pytest.mark.slow),
+    pytest.param("drqn", "spread-1", "tree", [*SINGLE_AGENT, *PROMPT], id="prompted-drqn"),
+]
+
+
+@pytest.mark.parametrize(("algo", "env", "prompt", "params"), CASES)
+def test_sigkilled_and_resumed_run_matches_the_uninterrupted_run(tmp_path, algo, env, prompt, params):
+    group = algo if prompt == "none" else f"{algo}_{prompt}"
+    assert run(_train_argv(tmp_path / "whole", algo, env, prompt, params)) == 0
+    whole = tmp_path / "whole" / group / f"{env}_1"
+    folder = tmp_path / "killed" / group / f"{env}_1"
+    _kill_after_a_checkpoint(_train_argv(tmp_path / "killed", algo, env, prompt, params), folder)
+    assert run(["train", "--resume", str(folder)]) == 0
+    with np.load(whole / EVALUATIONS_FILE) as expected, np.load(folder / EVALUATIONS_FILE) as found:
+        assert expected.files == found.files
+        for name in expected.files:
+            assert expected[name].dtype == found[name].dtype
+            np.testing.assert_array_equal(found[name], expected[name], err_msg=name)
+    _assert_same_state(_model_state(folder, algo, prompt), _model_state(whole, algo, prompt))
