@@ -112,7 +112,8 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     model = ALGOS[algo].load(folder / "model.zip")
     assert model.num_timesteps == 200 and model.prompt == (None if prompt == "none" else prompt)
     checkpoints = sorted(path.name for path in (folder / "checkpoints").iterdir())
-    assert checkpoints == ["rl_model_100_steps.zip", "rl_model_200_steps.zip", "rl_model_replay_buffer_200_steps.pkl"]
+    newest = ["rl_model_replay_buffer_200_steps.pkl", "rl_model_training_state_200_steps.pkl"]
+    assert checkpoints == ["rl_model_100_steps.zip", "rl_model_200_steps.zip", *newest]
     assert (folder / "best_model.zip").is_file()
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"marl: {algo.upper()}")
 
@@ -133,7 +134,8 @@ def test_train_and_eval_drqn_into_the_same_run_folders(tmp_path, capsys, prompt)
     evaluations = read_evaluations(folder)
     assert evaluations.timesteps.tolist() == [150, 300] and evaluations.results.shape == (2, 3)
     checkpoints = sorted(path.name for path in (folder / "checkpoints").iterdir())
-    assert checkpoints == ["rl_model_150_steps.zip", "rl_model_300_steps.zip", "rl_model_replay_buffer_300_steps.pkl"]
+    newest = ["rl_model_replay_buffer_300_steps.pkl", "rl_model_training_state_300_steps.pkl"]
+    assert checkpoints == ["rl_model_150_steps.zip", "rl_model_300_steps.zip", *newest]
     progress = read_progress(folder)
     assert progress["time/total_timesteps"][-1] == 300 and ("prompt/ratio" in progress) == (prompt != "none")
     if prompt != "none":

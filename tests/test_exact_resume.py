@@ -132,13 +132,14 @@ def test_mct2_callback_state_is_what_it_resumes_from():
 
 
 def _train_argv(root: Path, algo: str, env: str, prompt: str, params: list[str]) -> list[str]:
-    # Checkpoints every 150 steps (on the next loop boundary), the run goes on to 800: there is time to kill it.
-    argv = ["train", "--algo", algo, "--env", env, "--prompt", prompt, "--seed", "3", "-n", "800", "-f", str(root)]
-    argv += ["--eval-freq", "100", "--eval-episodes", "3", "--save-freq", "150", "--verbose", "0"]
+    # Checkpoints every 100 steps (on the next loop boundary), the run goes on to 500: there is time to kill it.
+    argv = ["train", "--algo", algo, "--env", env, "--prompt", prompt, "--seed", "3", "-n", "500", "-f", str(root)]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "--verbose", "0"]
     return [*argv, "--params", *params]
 
 
-def _kill_after_a_checkpoint(argv: list[str], folder: Path) -> None:
+def _signal_after_a_checkpoint(argv: list[str], folder: Path, signum: int = signal.SIGKILL) -> int:
+    """Start ``marl train`` in a process, send it ``signum`` once it has a checkpoint; :return: its exit status."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     process = subprocess.Popen([sys.executable, "-m", "marl", *argv], cwd=ROOT, env=env)
     try:
@@ -147,13 +148,22 @@ def _kill_after_a_checkpoint(argv: list[str], folder: Path) -> None:
             process.poll() is None and time.monotonic() < deadline
         ):
             time.sleep(0.01)
-        assert process.poll() is None, "the run ended before it could be killed; give it more steps"
-        os.kill(process.pid, signal.SIGKILL)
-        process.wait()
+        assert process.poll() is None, "the run ended before it could be stopped; give it more steps"
+        os.kill(process.pid, signum)
+        return process.wait(timeout=120)
     finally:
         if process.poll() is None:
             process.kill()
-    assert not (folder / FINAL_MODEL_FILE).exists()
+            process.wait()
+
+
+def _assert_same_results(folder: Path, whole: Path, algo: str, prompt: str) -> None:
+    with np.load(whole / EVALUATIONS_FILE) as expected, np.load(folder / EVALUATIONS_FILE) as found:
+        assert expected.files == found.files
+        for name in expected.files:
+            assert expected[name].dtype == found[name].dtype
+            np.testing.assert_array_equal(found[name], expected[name], err_msg=name)
+    _assert_same_state(_model_state(folder, algo, prompt), _model_state(whole, algo, prompt))
 
 
 def _model_state(folder: Path, algo: str, prompt: str) -> dict:
@@ -180,11 +190,21 @@ def test_sigkilled_and_resumed_run_matches_the_uninterrupted_run(tmp_path, algo,
     assert run(_train_argv(tmp_path / "whole", algo, env, prompt, params)) == 0
     whole = tmp_path / "whole" / group / f"{env}_1"
     folder = tmp_path / "killed" / group / f"{env}_1"
-    _kill_after_a_checkpoint(_train_argv(tmp_path / "killed", algo, env, prompt, params), folder)
+    _signal_after_a_checkpoint(_train_argv(tmp_path / "killed", algo, env, prompt, params), folder)
+    assert not (folder / FINAL_MODEL_FILE).exists()
     assert run(["train", "--resume", str(folder)]) == 0
-    with np.load(whole / EVALUATIONS_FILE) as expected, np.load(folder / EVALUATIONS_FILE) as found:
-        assert expected.files == found.files
-        for name in expected.files:
-            assert expected[name].dtype == found[name].dtype
-            np.testing.assert_array_equal(found[name], expected[name], err_msg=name)
-    _assert_same_state(_model_state(folder, algo, prompt), _model_state(whole, algo, prompt))
+    _assert_same_results(folder, whole, algo, prompt)
+
+
+def test_ctrl_c_checkpoints_at_the_next_boundary_and_resumes_exactly(tmp_path, capsys):
+    params = [*MULTI_AGENT, VECTOR]
+    assert run(_train_argv(tmp_path / "whole", "iql", "spread-3", "none", params)) == 0
+    whole, folder = (tmp_path / name / "iql" / "spread-3_1" for name in ("whole", "stopped"))
+    argv = _train_argv(tmp_path / "stopped", "iql", "spread-3", "none", params)
+    assert _signal_after_a_checkpoint(argv, folder, signal.SIGINT) == 130
+    checkpoint = latest_checkpoint(folder)
+    assert checkpoint.training_state is not None and checkpoint.timesteps % 25 == 0  # episodes end at boundaries
+    capsys.readouterr()
+    assert run(["train", "--resume", str(folder)]) == 0
+    assert "approximately" not in capsys.readouterr().out
+    _assert_same_results(folder, whole, "iql", "none")
