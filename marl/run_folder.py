@@ -3,9 +3,10 @@ The layout of one training run's folder, and reading and writing what is in it.
 
 ``<log_root>/<algo>[_<prompt>]/<env>_<k>/`` holds ``config.yml`` (:class:`RunConfig`), ``progress.csv`` and
 TensorBoard events (SB3's logger), ``evaluations.npz`` and ``best_model.zip`` (the evaluation callback),
-``model.zip`` (the final model) and ``checkpoints/`` (``rl_model_<steps>_steps.zip`` and the replay buffer
-``rl_model_replay_buffer_<steps>_steps.pkl``, SB3's ``CheckpointCallback`` names, and the training state of an
-exact resume, ``rl_model_training_state_<steps>_steps.pkl``: see :class:`RunCheckpointCallback`).
+``model.zip`` (the final model) and ``checkpoints/`` (models ``rl_model_<steps>_steps.zip`` and the replay
+buffer ``rl_model_replay_buffer_<steps>_steps.pkl``, SB3's ``CheckpointCallback`` names, and beside the buffer
+the training state of an exact resume, ``rl_model_training_state_<steps>_steps.pkl``: see
+:class:`RunCheckpointCallback`).
 """
 
 from __future__ import annotations
@@ -187,11 +188,12 @@ def read_run_config(folder: str | os.PathLike[str]) -> RunConfig:
 @dataclass(frozen=True)
 class Checkpoint:
     """
-    One resumable checkpoint: a model and the replay buffer saved at the same step, and the training state
-    that makes the resume exact (``None`` for a checkpoint written before exact resume, or on a second Ctrl-C).
+    One resumable checkpoint: the replay buffer with the training state that makes the resume exact, or (written
+    before exact resume, or on a second Ctrl-C) with the model saved at the same step.
 
     :param timesteps: ``num_timesteps`` when it was saved.
-    :param model: The model zip.
+    :param model: The model zip of that step (it may not exist when there is a training state: models are saved
+        on the ``save_freq`` grid, training states at the loop boundary after it).
     :param replay_buffer: The replay buffer file.
     :param training_state: The training state file (:mod:`sb3_ctx.common.resume`), or ``None``.
     """
@@ -230,18 +232,22 @@ def model_checkpoints(folder: str | os.PathLike[str]) -> list[tuple[int, Path]]:
 
 def latest_checkpoint(folder: str | os.PathLike[str]) -> Checkpoint | None:
     """
-    The newest checkpoint that has both its model and its replay buffer (with its training state if it has one).
+    The newest checkpoint that can be resumed: a replay buffer with the training state (exact) or the model
+    (approximate) saved at the same step.
 
     :param folder: The run folder.
-    :return: The checkpoint, or ``None`` when there is none.
+    :return: The checkpoint (its ``training_state`` ``None`` for an approximate one), or ``None`` when there is none.
     """
     directory = Path(folder) / CHECKPOINT_DIR
-    complete = _checkpoint_steps(directory, _MODEL_CHECKPOINT) & _checkpoint_steps(directory, _BUFFER_CHECKPOINT)
-    if not complete:
+    states = _checkpoint_steps(directory, _TRAINING_STATE_CHECKPOINT)
+    resumable = (_checkpoint_steps(directory, _MODEL_CHECKPOINT) | states) & _checkpoint_steps(
+        directory, _BUFFER_CHECKPOINT
+    )
+    if not resumable:
         return None
-    steps = max(complete)
-    state = training_state_path(folder, steps)
-    return Checkpoint(steps, *checkpoint_paths(folder, steps), training_state=state if state.is_file() else None)
+    steps = max(resumable)
+    state = training_state_path(folder, steps) if steps in states else None
+    return Checkpoint(steps, *checkpoint_paths(folder, steps), training_state=state)
 
 
 #: The evaluation callbacks' attributes that a checkpoint keeps (``MultiAgentEvalCallback`` and SB3's
@@ -270,11 +276,12 @@ def restore_callback_state(callback: BaseCallback, state: dict[str, Any]) -> Non
 
 class RunCheckpointCallback(BaseCallback):
     """
-    Checkpoints into ``<run>/checkpoints`` for an exact ``marl train --resume``: every ``save_freq`` calls a
-    checkpoint falls due and is written at the next loop boundary (the start of the next rollout, or the end of
-    training), so it is named by the steps played then. A checkpoint is the training state, the model and the
-    replay buffer (in that order, each atomically: the buffer completes it), and the newest replay buffer and
-    training state are the only ones kept: a full buffer is tens of MB, a model a few hundred kB.
+    Checkpoints into ``<run>/checkpoints`` for an exact ``marl train --resume``. Every ``save_freq`` calls the
+    model is saved (``rl_model_<steps>_steps.zip``, the model that step's evaluation measures, as SB3's
+    ``CheckpointCallback`` does) and a resume point falls due; it is written at the next loop boundary (the
+    start of the next rollout, or the end of training), named by the steps played then: the training state,
+    then the replay buffer (each atomically; the buffer completes it). Only the newest replay buffer and
+    training state are kept: a full buffer is tens of MB, a model a few hundred kB.
 
     The training state (:class:`~sb3_ctx.common.resume.ResumableTraining`) is the model object itself, with
     its training envs (their generators and the episodes in progress), the exploration and batch-sampling
@@ -284,8 +291,8 @@ class RunCheckpointCallback(BaseCallback):
     mean return). The episode count callback and the eval envs need nothing: the one reads the buffer, the
     others are re-seeded at every evaluation.
 
-    Inside :meth:`deferring_interrupts`, Ctrl-C (SIGINT) also makes a checkpoint due, after which
-    ``KeyboardInterrupt`` is raised; a second Ctrl-C interrupts at once.
+    Inside :meth:`deferring_interrupts`, Ctrl-C (SIGINT) also makes a resume point due (with the model, unless
+    one was saved at that step), after which ``KeyboardInterrupt`` is raised; a second Ctrl-C interrupts at once.
 
     :param folder: The run folder.
     :param save_freq: Save every this many calls (vectorised steps).
@@ -322,32 +329,37 @@ class RunCheckpointCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.save_freq > 0 and self.n_calls % self.save_freq == 0:
+            self._save_model()
             self._due = True
         return True
 
     def _on_rollout_start(self) -> None:
         if self._due or self._interrupt_requested:
-            self.save()
+            self.save_resume_point()
         if self._interrupt_requested:
             self.interrupted_at = self.model.num_timesteps
+            if not checkpoint_paths(self.folder, self.interrupted_at)[0].is_file():
+                self._save_model()
             raise KeyboardInterrupt
 
     def _on_training_end(self) -> None:
         if self._due:
-            self.save()
+            self.save_resume_point()
 
-    def save(self) -> None:
-        """Write a checkpoint now (call it at a loop boundary) and delete the older buffers and training states."""
-        steps = self.model.num_timesteps
-        model_path, buffer_path = checkpoint_paths(self.folder, steps)
-        callbacks = {name: callback_state(callback) for name, callback in self._tracked.items()}
-        self.model.save_training_state(training_state_path(self.folder, steps), {"callbacks": callbacks})
+    def _save_model(self) -> None:
+        model_path = checkpoint_paths(self.folder, self.model.num_timesteps)[0]
         self.model.save(model_path)
-        self.model.save_replay_buffer(buffer_path)
-        prune_replay_buffers(self.folder, keep=steps)
-        self._due = False
         if self.verbose >= 2:
             print(f"Saving model checkpoint to {model_path}")
+
+    def save_resume_point(self) -> None:
+        """Write the training state and the replay buffer now (at a loop boundary); delete the older ones."""
+        steps = self.model.num_timesteps
+        callbacks = {name: callback_state(callback) for name, callback in self._tracked.items()}
+        self.model.save_training_state(training_state_path(self.folder, steps), {"callbacks": callbacks})
+        self.model.save_replay_buffer(checkpoint_paths(self.folder, steps)[1])
+        prune_replay_buffers(self.folder, keep=steps)
+        self._due = False
 
     @contextmanager
     def deferring_interrupts(self) -> Iterator[None]:
