@@ -458,10 +458,11 @@ def resume_run(args: argparse.Namespace) -> int:
     checkpoint = latest_checkpoint(folder)
     if checkpoint is None:
         raise FileNotFoundError(f"{folder} has no checkpoint with a replay buffer to resume from (see --save-freq)")
+    model: Model
     training_state: dict[str, Any] | None = None
     if checkpoint.training_state is not None:
-        model_class = single_agent_class(config.algo, config.prompt) if config.algo in SINGLE_AGENT_ALGOS else None
-        model_class = model_class or ALGOS[config.algo]
+        single_agent = config.algo in SINGLE_AGENT_ALGOS
+        model_class = single_agent_class(config.algo, config.prompt) if single_agent else ALGOS[config.algo]
         model, training_state = model_class.load_training_state(checkpoint.training_state, checkpoint.replay_buffer)
     else:
         print(
@@ -511,7 +512,7 @@ def run_training(
     """
     Train ``model`` up to ``config.n_timesteps`` with the run's logger, checkpoints and evaluations.
 
-    On Ctrl-C a checkpoint is saved at the next loop boundary so that ``--resume`` continues from there exactly
+    On Ctrl-C a resume point is saved at the next loop boundary so that ``--resume`` continues from there exactly
     (without checkpoints, or on a second Ctrl-C, the model and buffer are saved at once, for an approximate one).
 
     :param model: A new model, or one loaded from a checkpoint with its replay buffer.
@@ -544,8 +545,9 @@ def run_training(
             verbose=min(args.verbose, 1),
         )
     if evaluation is not None:
-        if training_state is not None:
-            restore_callback_state(evaluation, training_state["callbacks"]["evaluation"])
+        evaluation_state = None if training_state is None else training_state.get("callbacks", {}).get("evaluation")
+        if evaluation_state is not None:
+            restore_callback_state(evaluation, evaluation_state)
         else:
             _restore_evaluations(evaluation, folder)
         if checkpoints is not None:

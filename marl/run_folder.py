@@ -356,8 +356,10 @@ class RunCheckpointCallback(BaseCallback):
         """Write the training state and the replay buffer now (at a loop boundary); delete the older ones."""
         steps = self.model.num_timesteps
         callbacks = {name: callback_state(callback) for name, callback in self._tracked.items()}
-        self.model.save_training_state(training_state_path(self.folder, steps), {"callbacks": callbacks})
-        self.model.save_replay_buffer(checkpoint_paths(self.folder, steps)[1])
+        # The learners are ResumableTraining; SB3's callback typing only knows BaseAlgorithm.
+        state_path = training_state_path(self.folder, steps)
+        self.model.save_training_state(state_path, {"callbacks": callbacks})  # type: ignore[attr-defined]
+        self.model.save_replay_buffer(checkpoint_paths(self.folder, steps)[1])  # type: ignore[attr-defined]
         prune_replay_buffers(self.folder, keep=steps)
         self._due = False
 

@@ -212,6 +212,6 @@ class ResumableTraining:
         model.load_replay_buffer(replay_buffer)  # type: ignore[attr-defined]
         model._restore_training_state_extra(state.pop("model_extra"))
         model._resumed_prompt_state = state.pop("prompt_callback")
-        model._logger = Logger(folder=None, output_formats=[])
-        model._custom_logger = False
+        model._logger = Logger(folder=None, output_formats=[])  # type: ignore[attr-defined]
+        model._custom_logger = False  # type: ignore[attr-defined]
         return model, state
