@@ -64,6 +64,7 @@ from marl.single_agent import (
     record_single_agent_episode,
     single_agent_eval_callback,
 )
+from marl.tuning.cli import add_tune_parser
 from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
 from sb3_ctx.envs import make_task, parse_task_id
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
@@ -133,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot,tune}")
     runtime = _Parser(add_help=False)
     runtime.add_argument("--device", help=f"torch device (train: {DEFAULT_DEVICE}; eval: the run's)")
     runtime.add_argument(
@@ -212,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the task always, one panel each) and list what else differs, e.g. algo,prompt "
         "(default: algo, prompt, task and every hyperparameter but the seed)",
     )
+    add_tune_parser(commands, _int_at_least)
     return parser
 
 

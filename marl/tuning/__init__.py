@@ -1,0 +1,1 @@
+"""``marl tune``: Optuna searches over the learners' hyperparameters and ``prompt_config`` (the ray extra)."""

@@ -1,0 +1,104 @@
+"""Tests of ``marl tune``: search spaces, pruning, the stored (resumable) study and the best entry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from marl.cli import ALGOS, default_conf_path, main, make_model
+from marl.run_folder import read_evaluations, read_run_config
+from marl.tuning.cli import split_trials
+from marl.tuning.spaces import nest_params, suggest
+from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
+from sb3_ctx.common.zoo_config import read_yaml
+
+TUNE = ["tune", "--algo", "qmix", "--env", "spread-3", "-n", "600", "--eval-freq", "300", "--eval-episodes", "2"]
+
+
+def _settings(algo: str = "qmix", env: str = "spread-3", prompt: str = "none", **changes) -> TuneSettings:
+    values = dict(algo=algo, env=env, prompt=prompt, n_timesteps=600, seed=0, eval_freq=300, eval_episodes=2)
+    values.update(changes)
+    return TuneSettings(**values, conf=str(default_conf_path(algo)))
+
+
+def test_split_trials_spreads_the_remaining_trials_over_at_most_jobs_workers():
+    assert split_trials(7, 3) == [3, 2, 2]
+    assert split_trials(2, 4) == [1, 1]
+    assert split_trials(0, 2) == []
+
+
+@pytest.mark.parametrize(
+    ("algo", "env", "prompt"), [*((a, "spread-3", "tree") for a in ALGOS), ("drqn", "spread-1", "pool")]
+)
+def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
+    from marl.tuning.study import trial_config
+
+    settings = _settings(algo, env, prompt)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(20):
+        trial = study.ask()
+        params = suggest(trial, algo, settings.single_agent, prompted=True)
+        config = trial_config(settings, params)  # validated as marl train --params would
+        assert config.hyperparameters["learning_rate"] == params["learning_rate"]
+        assert config.hyperparameters["prompt_config"]["switch_threshold"] == params["prompt_config.switch_threshold"]
+        study.tell(trial, 0.0)
+    make_model(config)  # the constructor accepts the last one
+
+
+def test_nest_params_groups_prompt_config_fields():
+    nested = nest_params({"gamma": 0.95, "prompt_config.sample_width": 10, "prompt_config.prune_width": 5})
+    assert nested == {"gamma": 0.95, "prompt_config": {"sample_width": 10, "prune_width": 5}}
+
+
+def test_a_pruned_trial_stops_its_run_at_the_evaluation_that_pruned_it(tmp_path):
+    study = optuna.create_study(direction="maximize", pruner=optuna.pruners.ThresholdPruner(lower=0.0))
+    study.optimize(lambda trial: train_trial(trial, _settings(), tmp_path), n_trials=1)
+    trial = study.trials[0]
+    assert trial.state == optuna.trial.TrialState.PRUNED
+    evaluations = read_evaluations(tmp_path / trial.user_attrs["run_folder"])
+    assert evaluations.timesteps.tolist() == [300]  # stopped at its first evaluation (returns are below 0)
+    assert trial.intermediate_values == {300: pytest.approx(float(evaluations.results.mean()))}
+
+
+def test_a_stored_study_refuses_other_settings(tmp_path):
+    url = storage_url(tmp_path, None)
+    open_study(_settings(), url)
+    with pytest.raises(ValueError, match=r"other settings: n_timesteps=600 \(now 900\)"):
+        open_study(_settings(n_timesteps=900), url)
+
+
+def test_tune_is_seeded_resumes_its_study_and_writes_a_best_entry_marl_train_accepts(tmp_path, capsys):
+    assert main([*TUNE, "--n-trials", "2", "-f", str(tmp_path / "a")]) == 0
+    assert main([*TUNE, "--n-trials", "2", "-f", str(tmp_path / "b")]) == 0
+    studies = [optuna.load_study(study_name="marl-tune", storage=storage_url(tmp_path / d, None)) for d in "ab"]
+    # Same seed, one worker: the same trials with the same returns.
+    assert [(t.params, t.value) for t in studies[0].trials] == [(t.params, t.value) for t in studies[1].trials]
+    # Again with more trials: only the missing one runs.
+    assert main([*TUNE, "--n-trials", "3", "-f", str(tmp_path / "a")]) == 0
+    assert "2 of 3 trials finished; 1 to run on 1 worker(s)" in capsys.readouterr().out
+    study = optuna.load_study(study_name="marl-tune", storage=storage_url(tmp_path / "a", None))
+    assert finished_trials(study) == 3
+    best = read_yaml(tmp_path / "a" / BEST_FILE)
+    assert list(best) == ["spread-3"]
+    assert best["spread-3"]["learning_rate"] == study.best_trial.params["learning_rate"]
+    # The entry is a zoo config: marl train trains the best trial's run with it.
+    train = ["train", "--algo", "qmix", "--env", "spread-3", "--conf", str(tmp_path / "a" / BEST_FILE), "--seed", "0"]
+    assert main([*train, "-n", "600", "--eval-freq", "300", "--eval-episodes", "2", "-f", str(tmp_path / "t")]) == 0
+    trained = read_run_config(next((tmp_path / "t").glob("qmix/spread-3_*")))
+    trial_run = read_run_config(tmp_path / "a" / study.best_trial.user_attrs["run_folder"])
+    assert trained.hyperparameters == trial_run.hyperparameters
+    best_run = read_evaluations(tmp_path / "a" / study.best_trial.user_attrs["run_folder"])
+    assert np.array_equal(read_evaluations(next((tmp_path / "t").glob("qmix/spread-3_*"))).results, best_run.results)
+
+
+def test_tune_errors_name_what_is_wrong(tmp_path, capsys):
+    assert main([*TUNE, "--n-trials", "1", "-f", str(tmp_path), "--prompt", "forest"]) == 1
+    assert "--prompt must be one of ['none', 'tree', 'pool']" in capsys.readouterr().err
+    assert main(["tune", "--algo", "qmix", "--env", "sprad-3", "--n-trials", "1", "-f", str(tmp_path)]) == 1
+    assert "sprad-3" in capsys.readouterr().err
+    assert main([*TUNE[:-4], "--eval-freq", "1000", "--n-trials", "1", "-f", str(tmp_path)]) == 1
+    assert "--eval-freq 1000 > -n 600" in capsys.readouterr().err
+    assert not Path(tmp_path / BEST_FILE).exists()
