@@ -30,8 +30,6 @@ def add_tune_parser(commands: argparse._SubParsersAction, int_at_least: Callable
     :param commands: The ``marl`` subparsers.
     :param int_at_least: The argument type factory of ``marl``'s integer flags.
     """
-    from marl.bench.backends import BACKENDS  # the harness's execution backends (no Ray import here)
-
     tune = commands.add_parser("tune", help="search hyperparameters with Optuna into a tuning folder")
     tune.set_defaults(handler=tune_command)
     tune.add_argument("--algo", required=True, help="algorithm (qmix, iql, vdn, drqn)")
@@ -47,7 +45,7 @@ def add_tune_parser(commands: argparse._SubParsersAction, int_at_least: Callable
     )
     tune.add_argument("--eval-episodes", type=int_at_least(1), default=20, help="episodes per evaluation (20)")
     tune.add_argument("--jobs", type=int_at_least(1), default=DEFAULT_TUNE_JOBS, help="trials at once (1)")
-    tune.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0], help="where trials run (local processes)")
+    tune.add_argument("--backend", choices=("local", "ray"), default="local", help="where trials run (local processes)")
     tune.add_argument("--ray-address", help="address of a Ray cluster (default: a local Ray instance)")
     tune.add_argument("--storage", help="Optuna storage URL (default: SQLite study.db in the tuning folder)")
 
