@@ -51,7 +51,8 @@ ablations:
     param: prompt_config.preset
     values: [paper, ours]
   # Which hypernetwork the paper's QMIX had is ambiguous: pymarl's qmix_beta.yaml sets none (qmix.py's default,
-  # one linear layer), its qmix.yaml (and the issue's reading of Appendix E) a 2-layer one of width 64. Both.
+  # one linear layer), its qmix.yaml (and the issue's reading of Appendix E) a 2-layer one of width 64. Both,
+  # on spread-3 (reference-5's runs cost 3-4x more; not run for lack of time in the session that made this).
   hypernet_qmix_spread3:
     title: QMIX on spread-3 with a 1- or 2-layer hypernetwork (pymarl qmix_beta.yaml vs qmix.yaml)
     algo: qmix
@@ -65,22 +66,6 @@ ablations:
     algo: qmix
     prompt: tree
     task: spread-3
-    seeds: [0, 1, 2]
-    param: hypernet_layers
-    values: [1, 2]
-  hypernet_qmix_reference5:
-    title: QMIX on reference-5 with a 1- or 2-layer hypernetwork
-    algo: qmix
-    prompt: none
-    task: reference-5
-    seeds: [0, 1, 2]
-    param: hypernet_layers
-    values: [1, 2]
-  hypernet_qmix_tree_reference5:
-    title: QMIX+tree on reference-5 with a 1- or 2-layer hypernetwork
-    algo: qmix
-    prompt: tree
-    task: reference-5
     seeds: [0, 1, 2]
     param: hypernet_layers
     values: [1, 2]
