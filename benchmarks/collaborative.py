@@ -7,7 +7,7 @@ Evaluate the collaborative controller of every prompted run of a results folder,
 
 The collaborative controller is what acts in prompted training (paper Algorithm 1): the contextual predictor
 drives each episode until the switch fires, then the utility network. Issue 6 allows its return only as a
-second, labelled figure beside the utility policy's; ``benchmarks/report.py`` draws it from the file written
+second, labelled figure beside the utility policy's; ``marl report`` draws it from the file written
 here, ``<results>/collaborative.json``. Each checkpoint is evaluated on the run's own evaluation seeds with
 both controllers, so the utility column doubles as a check against the run's ``evaluations.npz``. Runs already
 in the file with the same checkpoints are skipped, so the script resumes.
@@ -24,14 +24,13 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from reproduce import RunSpec, find_run_folder, load_plan
 
+from marl.bench.aggregate import COLLABORATIVE_FILE
+from marl.bench.plan import RunSpec, find_run_folder, load_plan
 from marl.callbacks import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, make_eval_runner, run_evaluation
 from marl.cli import ALGOS
 from marl.run_folder import PROMPT_NONE, model_checkpoints, read_evaluations
 from sb3_ctx.common.files import write_atomically
-
-COLLABORATIVE_FILE = "collaborative.json"
 
 
 def eval_envs(episodes: int) -> int:
@@ -117,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     :return: Exit status.
     """
     parser = argparse.ArgumentParser(description="Evaluate the collaborative controller of a results folder's runs.")
-    parser.add_argument("--results", required=True, help="results folder of benchmarks/reproduce.py")
+    parser.add_argument("--results", required=True, help="results folder of marl bench")
     parser.add_argument("--episodes", type=int, help="episodes per point (default: the profile's eval_episodes)")
     parser.add_argument("--only", nargs="+", default=[], metavar="TEXT", help="runs whose id contains any TEXT")
     args = parser.parse_args(argv)

@@ -25,22 +25,19 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from report import (
-    NO_VALUE,
+
+from marl.bench.aggregate import (
     PROMPT_RATIO,
     TRAIN_RETURN,
-    Report,
     RunData,
     first_step_reaching,
-    format_mean_std,
-    format_steps,
-    markdown_table,
     mean_std,
     seed_curve,
     values_at,
 )
-from reproduce import format_param_value
-
+from marl.bench.profile import format_param_value
+from marl.bench.report import Report
+from marl.bench.report_tables import NO_VALUE, format_mean_std, format_steps, markdown_table
 from marl.plotting import RunCurve
 from marl.run_folder import PROMPT_NONE, read_evaluations, read_progress, read_run_config
 

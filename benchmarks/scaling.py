@@ -47,8 +47,10 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from reproduce import SINGLE_THREAD_ENV, format_param_value, resolved_hyperparameters
 
+from marl.bench.plan import resolved_hyperparameters
+from marl.bench.profile import format_param_value
+from marl.bench.runner import SINGLE_THREAD_ENV
 from marl.callbacks import EVAL_SEED_OFFSET, evaluate
 from marl.cli import parse_param_value
 from marl.run_folder import PROMPT_NONE, read_progress

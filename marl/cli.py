@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot,bench,report}")
     runtime = _Parser(add_help=False)
     runtime.add_argument("--device", help=f"torch device (train: {DEFAULT_DEVICE}; eval: the run's)")
     runtime.add_argument(
@@ -212,6 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
         "the task always, one panel each) and list what else differs, e.g. algo,prompt "
         "(default: algo, prompt, task and every hyperparameter but the seed)",
     )
+    from marl.bench.cli import add_commands  # here, not on top: marl.bench imports this module
+
+    add_commands(commands)
     return parser
 
 

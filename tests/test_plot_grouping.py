@@ -6,19 +6,17 @@ How ``marl plot`` and the report's figures group runs (issue 16): by every hyper
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from marl.bench.aggregate import RunData
+from marl.bench.plan import RunSpec
+from marl.bench.report_figures import figure_groups
 from marl.cli import main
 from marl.plotting import RunCut, group_curves, group_runs, load_run_curve
 from marl.run_folder import Evaluations, RunConfig, write_run_config
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-import report
-import reproduce
 
 
 def make_run(
@@ -142,11 +140,11 @@ def test_report_figures_split_a_method_the_same_way(tmp_path):
     folders = [make_run(tmp_path / f"seed{seed}", seed=seed, n_envs=n) for seed, n in ((0, 1), (1, 8), (2, 1))]
     runs = []
     for seed, folder in enumerate(folders):
-        spec = reproduce.RunSpec(f"qmix/spread-3/seed{seed}", "qmix", "none", "spread-3", seed, 300, 100, 2, 0)
-        runs.append(report.RunData(spec, load_run_curve(folder), {}, None, None, 300, True))
-    groups = report.figure_groups(runs)
+        spec = RunSpec(f"qmix/spread-3/seed{seed}", "qmix", "none", "spread-3", seed, 300, 100, 2, 0)
+        runs.append(RunData(spec, load_run_curve(folder), {}, None, None, 300, True))
+    groups = figure_groups(runs)
     assert [(settings, [run.spec.seed for run in members]) for settings, members in groups] == [
         ("n_envs=1", [0, 2]),
         ("n_envs=8", [1]),
     ]
-    assert report.figure_groups([runs[0], runs[2]]) == [("", [runs[0], runs[2]])]
+    assert figure_groups([runs[0], runs[2]]) == [("", [runs[0], runs[2]])]

@@ -1,0 +1,149 @@
+"""
+``marl bench`` (run an experiment grid from a profile) and ``marl report`` (its report), registered on the
+``marl`` command line by :func:`add_commands`.
+
+::
+
+    marl bench --profile quick --results results/quick --jobs 2
+    marl bench --profile quick --results results/quick --dry-run
+    marl bench --profile quick --results results/try --only spread-3 --budget 5000
+    marl bench --profile paper --results results/paper --backend ray --ray-address auto
+    marl report results/quick --out docs/results.md --scaling results/scaling
+
+The results folder gets ``plan.json`` (the expanded grid, what ``marl report`` reads), ``runs.csv`` (one row
+per process), ``summary.json`` (the grid's wall-clock over all invocations) and ``raw/``, the run folders (not
+meant to be committed). With ``--backend ray`` on a cluster, every node needs this project at the same path and
+the results folder on shared storage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from marl.bench.backends import BACKENDS, init_ray
+from marl.bench.plan import COMPLETE, NEW, RESUME, expand, inspect_runs, select_runs, write_plan
+from marl.bench.profile import load_profile
+from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
+from marl.bench.runner import INTERRUPTED, run_grid, steps_done
+
+
+def add_commands(commands: Any, parents: list[argparse.ArgumentParser] | None = None) -> None:
+    """
+    Add ``bench`` and ``report`` to the ``marl`` subcommands, each with its handler (``args.handler(args)``).
+
+    :param commands: The ``marl`` parser's subparsers action.
+    :param parents: Parsers whose options both commands take too (none by default).
+    """
+    bench = commands.add_parser("bench", help="run an experiment grid from a profile", parents=parents or [])
+    bench.set_defaults(handler=bench_command)
+    bench.add_argument("--profile", required=True, help="profile name (zoo_configs/profiles/<name>.yml) or path")
+    bench.add_argument("--results", required=True, help="results folder (plan.json, runs.csv, summary.json, raw/)")
+    bench.add_argument("--jobs", type=int, help="runs side by side (default: local 1, ray one per CPU of the cluster)")
+    bench.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or Ray tasks")
+    bench.add_argument("--ray-address", help="Ray cluster to run on (default: start a local Ray instance)")
+    bench.add_argument("--dry-run", action="store_true", help="list the runs and what would happen to each")
+    bench.add_argument("--only", nargs="+", default=(), metavar="TEXT", help="runs whose id contains any TEXT")
+    bench.add_argument("--no-ablations", action="store_true", help="only the main grid")
+    bench.add_argument("--budget", type=int, help="override the profile's steps per run (use a fresh --results)")
+
+    report = commands.add_parser("report", help="write the report of a marl bench results folder")
+    report.set_defaults(handler=report_command)
+    report.add_argument("results", metavar="DIR", help="results folder of marl bench")
+    report.add_argument("--out", default="docs/results.md", help="markdown file; figures go next to it")
+    report.add_argument("--partial", action="store_true", help="also use runs that have not finished")
+    report.add_argument("--scaling", help="include a benchmarks/scaling.py output folder (e.g. results/scaling)")
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    """
+    Expand a profile, then run (or, with ``--dry-run``, list) what is not complete yet.
+
+    :param args: The ``marl bench`` arguments.
+    :return: Exit status: 0 when every selected run is complete, 1 when some failed, 130 when interrupted.
+    """
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.ray_address is not None and args.backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+    profile = load_profile(args.profile)
+    if args.budget is not None:
+        profile = profile.with_budget(args.budget)
+    plan = expand(profile)
+    results = Path(args.results).resolve()
+    selected = select_runs(plan, args.only, ablations=not args.no_ablations)
+    if not selected:
+        raise ValueError(f"--only {' '.join(args.only)} matches no run of profile {profile.name!r}")
+    states = inspect_runs(selected, results)
+    if not args.dry_run:
+        write_plan(plan, results)
+    todo = [spec for spec, state in states if state.action != COMPLETE]
+    jobs = args.jobs or 1
+    if args.backend == "ray" and todo and not args.dry_run:
+        try:
+            jobs = init_ray(args.ray_address, args.jobs)
+        except ImportError as error:
+            print(f"marl: error: {error}", file=sys.stderr)
+            return 1
+    print(
+        f"profile {profile.name}: {len(plan.runs)} runs planned, {len(selected)} selected, "
+        f"{len(selected) - len(todo)} complete, {len(todo)} to run with --jobs {args.jobs or jobs}"
+        + (f" on {args.backend}" if args.backend != "local" else "")
+    )
+    if args.dry_run:
+        for spec, state in states:
+            note = f" from step {state.steps}" if state.action == RESUME else ""
+            if state.stale is not None:
+                note = f" (removes {state.stale}, which has no checkpoint)"
+            print(f"  {state.action:8s} {spec.run_id}{note}")
+            if state.action == NEW:
+                print(f"           python -m marl {' '.join(spec.train_args(results))} --num-threads 1")
+        return 0
+    summary = GridSummary.load(results, plan)
+    invocation = {"started_at": now(), "jobs": jobs, "wall_s": 0.0, "launched": len(todo), "failed": 0}
+    invocation |= {"only": list(args.only), "cpus": os.cpu_count(), "load_at_start": round(os.getloadavg()[0], 2)}
+    if args.backend != "local":
+        invocation["backend"] = args.backend
+    summary.invocations.append(invocation)
+    start = time.perf_counter()
+
+    def record(attempt: Attempt | None = None) -> None:
+        invocation["wall_s"] = round(time.perf_counter() - start, 2)
+        if attempt is not None and attempt.returncode not in (0, INTERRUPTED):
+            invocation["failed"] += 1
+        summary.runs_complete = sum(steps_done(spec, results) >= spec.budget for spec in plan.runs)
+        summary.save(results)
+
+    status = 0
+    try:
+        attempts = run_grid(todo, results, jobs, args.backend, args.ray_address, on_finish=record)
+        status = 1 if any(a.returncode != 0 for a in attempts) else 0
+    except KeyboardInterrupt:
+        status = INTERRUPTED
+    record()
+    print(
+        f"grid {profile.name}: {summary.runs_complete}/{len(plan.runs)} runs complete; this invocation "
+        f"{invocation['wall_s']:.0f} s, all invocations {summary.total_wall_s:.0f} s; see {results / SUMMARY_FILE}"
+    )
+    return status
+
+
+def report_command(args: argparse.Namespace) -> int:
+    """
+    Write the report of a results folder: the markdown, its figures next to it and ``<results>/report.json``.
+
+    :param args: The ``marl report`` arguments.
+    :return: Exit status.
+    """
+    from marl.bench.report import REPORT_FILE, Report  # matplotlib: only for this command
+
+    report = Report(Path(args.results), partial=args.partial)
+    if not report.runs:
+        raise ValueError(f"{args.results} has no {'evaluated' if args.partial else 'complete'} runs yet")
+    data = report.write(Path(args.out), scaling=None if args.scaling is None else Path(args.scaling))
+    print(f"wrote {args.out} and {Path(args.results) / REPORT_FILE} from {data['runs_used']} runs")
+    return 0

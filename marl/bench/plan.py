@@ -1,0 +1,420 @@
+"""
+A profile expanded into its runs (``plan.json``), and where each run stands in a results folder: complete
+(skipped), resumable from a checkpoint, or to start.
+
+A results folder holds one plan; every run trains into its own ``-f`` root ``<results>/raw/<run id>/``, so finding,
+skipping and resuming a run is deterministic:
+
+- a run whose folder holds evaluations up to the budget is complete and skipped (its model may be absent:
+  committed result sets keep only each run's config.yml, progress.csv and evaluations.npz);
+- a run interrupted after a checkpoint continues with ``marl train --resume``;
+- a run folder with no checkpoint is removed and the run starts over.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from marl.algorithms import LEGACY_ENV_BACKEND
+from marl.bench.profile import Profile, format_param_value, zoo_config
+from marl.cli import ALGOS, parse_params, run_hyperparameters
+from marl.run_folder import (
+    CONFIG_FILE,
+    FINAL_MODEL_FILE,
+    PROMPT_NONE,
+    latest_checkpoint,
+    read_evaluations,
+    read_run_config,
+    run_group_folder,
+)
+from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR
+
+PLAN_FILE = "plan.json"
+RAW_DIR = "raw"
+#: The hyperparameter that picks how a multi-agent run steps its envs (``marl.algorithms``).
+ENV_BACKEND = "env_backend"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """
+    One training run of the grid.
+
+    :param run_id: e.g. ``"qmix_tree/spread-3/seed0"`` or
+        ``"qmix_tree/spread-3/prompt_config.switch_threshold=0.2/seed0"``; also its folder under ``raw/``.
+    :param algo: Algorithm.
+    :param prompt: Prompt mode.
+    :param task: Task id.
+    :param seed: Seed.
+    :param budget: Env steps.
+    :param eval_freq: Env steps between evaluations.
+    :param eval_episodes: Episodes per evaluation.
+    :param save_freq: Env steps between checkpoints.
+    :param params: ``--params`` overrides, in order; a multi-agent run's always name its ``env_backend`` (in a
+        plan written before the option existed, a run without one reads as ``env_backend: mpe2``).
+    :param conf: The folder of ``zoo_configs`` its zoo config is in (see :class:`Profile`); empty: the top one.
+    """
+
+    run_id: str
+    algo: str
+    prompt: str
+    task: str
+    seed: int
+    budget: int
+    eval_freq: int
+    eval_episodes: int
+    save_freq: int
+    params: tuple[tuple[str, Any], ...] = ()
+    conf: str = ""
+
+    @property
+    def root(self) -> Path:
+        """:return: The run's ``-f`` root, relative to the results folder."""
+        return Path(RAW_DIR) / self.run_id
+
+    @property
+    def param_items(self) -> list[str]:
+        """:return: The ``--params`` arguments, ``KEY:VALUE``."""
+        return [f"{key}:{format_param_value(value)}" for key, value in self.params]
+
+    def train_args(self, results: Path) -> list[str]:
+        """
+        :param results: The results folder.
+        :return: ``marl`` arguments that start this run.
+        """
+        args = ["train", "--algo", self.algo, "--env", self.task, "--prompt", self.prompt, "--seed", str(self.seed)]
+        conf = Path("zoo_configs") / zoo_config(self.algo, self.conf)
+        args += ["-n", str(self.budget), "-f", str(results / self.root), "--conf", str(conf)]
+        args += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
+        args += ["--save-freq", str(self.save_freq)]
+        if self.params:
+            args += ["--params", *self.param_items]
+        return args
+
+    def to_dict(self) -> dict[str, Any]:
+        """:return: A JSON-able mapping (``params`` as a mapping; no ``conf`` for the top-level configs)."""
+        data = {**asdict(self), "params": dict(self.params)}
+        if not self.conf:
+            del data["conf"]
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunSpec:
+        """:return: The inverse of :meth:`to_dict` (a multi-agent run without ``env_backend`` gets ``mpe2``)."""
+        params = dict(data.get("params", {}))
+        if data["algo"] in ALGOS and ENV_BACKEND not in params:
+            params[ENV_BACKEND] = LEGACY_ENV_BACKEND  # planned before the option existed: mpe2 envs
+        return cls(**{**data, "params": tuple(params.items())})
+
+
+@dataclass(frozen=True)
+class Plan:
+    """
+    A profile expanded into runs.
+
+    :param profile: The profile (with any budget override applied).
+    :param runs: Every distinct run, main grid first.
+    :param methods: ``"task/algo/prompt"`` to the run ids of its seeds, for the main grid and the single-agent
+        comparison.
+    :param ablations: Ablation name to ``[(value, [run ids])]`` in the profile's order.
+    """
+
+    profile: Profile
+    runs: tuple[RunSpec, ...]
+    methods: dict[str, list[str]]
+    ablations: dict[str, list[tuple[Any, list[str]]]]
+
+    def run(self, run_id: str) -> RunSpec:
+        """:return: The run with this id."""
+        for spec in self.runs:
+            if spec.run_id == run_id:
+                return spec
+        raise KeyError(f"no run {run_id!r} in the plan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """:return: The content of ``plan.json``."""
+        return {
+            "profile": self.profile.to_dict(),
+            "runs": [spec.to_dict() for spec in self.runs],
+            "methods": self.methods,
+            "ablations": {name: [[v, ids] for v, ids in variants] for name, variants in self.ablations.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Plan:
+        """:return: The inverse of :meth:`to_dict`."""
+        return cls(
+            profile=Profile.from_dict(data["profile"], source=PLAN_FILE),
+            runs=tuple(RunSpec.from_dict(run) for run in data["runs"]),
+            methods={key: list(ids) for key, ids in data["methods"].items()},
+            ablations={name: [(v, list(ids)) for v, ids in variants] for name, variants in data["ablations"].items()},
+        )
+
+
+def method_key(task: str, algo: str, prompt: str) -> str:
+    """:return: The key of a main-grid method in :attr:`Plan.methods`, ``"spread-3/qmix/tree"``."""
+    return f"{task}/{algo}/{prompt}"
+
+
+def method_label(algo: str, prompt: str) -> str:
+    """:return: ``"QMIX+tree"`` or ``"QMIX"`` (as ``marl`` labels runs)."""
+    return algo.upper() + ("" if prompt == PROMPT_NONE else f"+{prompt}")
+
+
+def resolved_hyperparameters(
+    algo: str, prompt: str, task: str, params: Sequence[tuple[str, Any]], conf: str = ""
+) -> dict[str, Any]:
+    """
+    The hyperparameters ``marl train`` would use, to validate a run before launching it and to tell which
+    ablation variants are the main grid's own runs.
+
+    :param algo: Algorithm.
+    :param prompt: Prompt mode.
+    :param task: Task id.
+    :param params: ``--params`` overrides.
+    :param conf: The folder of ``zoo_configs`` the zoo config is in; empty: the top one.
+    :return: Constructor arguments, with the full ``prompt_config`` for prompted runs and none for plain ones.
+    """
+    overrides = parse_params([f"{key}:{format_param_value(value)}" for key, value in params])
+    hyperparameters, _ = run_hyperparameters(algo, task, prompt, ZOO_CONFIG_DIR / zoo_config(algo, conf), overrides)
+    return hyperparameters
+
+
+@functools.cache
+def zoo_env_backend(algo: str, task: str, conf: str = "") -> str:
+    """:return: The ``env_backend`` that ``marl train --algo algo --env task`` uses without ``--params``."""
+    return resolved_hyperparameters(algo, PROMPT_NONE, task, (), conf)[ENV_BACKEND]
+
+
+def expand(profile: Profile) -> Plan:
+    """
+    Expand a profile into its runs: the main grid (every algorithm x prompt x task x seed), then each ablation's
+    variants; a variant that resolves to the same hyperparameters as the plain grid entry is that entry's run.
+    Every multi-agent run names its ``env_backend`` in its ``params`` (the profile's, else the zoo config's),
+    so that the envs a run was trained on are part of what makes it that run.
+
+    :param profile: The profile.
+    :return: The plan.
+    """
+    runs: dict[str, RunSpec] = {}
+
+    def conf_of(algo: str) -> str:
+        return profile.conf if algo in ALGOS else ""  # the single-agent grid keeps zoo_configs/<algo>.yml
+
+    def spec(algo: str, prompt: str, task: str, seed: int, extra: tuple[tuple[str, Any], ...], slug: str) -> RunSpec:
+        group = run_group_folder("", algo, prompt).as_posix()
+        run_id = "/".join(part for part in (group, task, slug, f"seed{seed}") if part)
+        params = tuple(profile.params_of(task).items()) + extra
+        conf = conf_of(algo)
+        if algo in ALGOS and ENV_BACKEND not in dict(params):
+            params += ((ENV_BACKEND, zoo_env_backend(algo, task, conf)),)
+        new = RunSpec(
+            run_id, algo, prompt, task, seed, profile.budget, profile.eval_freq, profile.eval_episodes,
+            profile.save_freq, params, conf,
+        )  # fmt: skip
+        return runs.setdefault(run_id, new)
+
+    methods: dict[str, list[str]] = {}
+    for task in profile.all_tasks:
+        algos, prompts, seeds = profile.grid_of(task)
+        for algo in algos:
+            try:  # a bad profile param fails before any run
+                resolved_hyperparameters(algo, PROMPT_NONE, task, tuple(profile.params_of(task).items()), conf_of(algo))
+            except ValueError as error:
+                grid = "params" if task in profile.tasks else "single_agent params (default: the profile's params)"
+                raise ValueError(
+                    f"profile {profile.name!r}: {grid} do not apply to {algo} on {task}: {error}"
+                ) from error
+            for prompt in prompts:
+                ids = [spec(algo, prompt, task, seed, (), "").run_id for seed in seeds]
+                methods[method_key(task, algo, prompt)] = ids
+    ablations: dict[str, list[tuple[Any, list[str]]]] = {}
+    for ablation in profile.ablations:
+        common = tuple(profile.params_of(ablation.task).items())
+        conf = conf_of(ablation.algo)
+        base = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common, conf)
+        variants = []
+        for value in ablation.values:
+            extra = ((ablation.param, value),)
+            try:
+                variant = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common + extra, conf)
+                same = variant == base
+            except ValueError as error:
+                raise ValueError(f"ablation {ablation.name!r}, {ablation.param}={value!r}: {error}") from error
+            slug = "" if same else f"{ablation.param}={format_param_value(value)}"
+            extra = () if same else extra
+            ids = [spec(ablation.algo, ablation.prompt, ablation.task, s, extra, slug).run_id for s in ablation.seeds]
+            variants.append((value, ids))
+        ablations[ablation.name] = variants
+    return Plan(profile, tuple(runs.values()), methods, ablations)
+
+
+def write_plan(plan: Plan, results: Path) -> None:
+    """
+    Write ``plan.json``, refusing a results folder that holds another plan (runs of two grids would mix). A
+    plan that keeps every run of the folder's plan unchanged and adds some (a profile that grew) replaces it.
+
+    :param plan: The plan.
+    :param results: The results folder.
+    """
+    path = results / PLAN_FILE
+    data = plan.to_dict()
+    if path.is_file():
+        previous = json.loads(path.read_text())
+        if previous == data:
+            return
+        planned = {run["run_id"]: run for run in data["runs"]}
+        # Read as load_plan reads them: an older plan's multi-agent runs were planned on mpe2 envs.
+        runs = [RunSpec.from_dict(run).to_dict() for run in previous["runs"]]
+        missing = [run["run_id"] for run in runs if run["run_id"] not in planned]
+        changed = [run["run_id"] for run in runs if planned.get(run["run_id"], run) != run]
+        if missing or changed:
+            raise ValueError(
+                f"{path} holds another plan (profile {previous['profile']['name']!r}, budget "
+                f"{previous['profile']['budget']}): this one "
+                f"{' and '.join(filter(None, (_some('drops', missing), _some('changes', changed))))}; use another "
+                f"--results folder for profile {plan.profile.name!r}, or delete {path}"
+            )
+        added = len(planned) - len(previous["runs"])
+        print(
+            f"{path.name}: {f'{added} new runs' if added else 'profile settings changed, runs unchanged'}; plan updated"
+        )
+    results.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n")
+
+
+def _some(verb: str, run_ids: Sequence[str], shown: int = 3) -> str:
+    """:return: e.g. ``"changes 5 runs (qmix/spread-3/seed0, ...)"``, or ``""`` for none."""
+    if not run_ids:
+        return ""
+    more = ", ..." if len(run_ids) > shown else ""
+    return f"{verb} {len(run_ids)} of its runs ({', '.join(run_ids[:shown])}{more})"
+
+
+def load_plan(results: str | os.PathLike[str]) -> Plan:
+    """:return: The plan of a results folder (its ``plan.json``)."""
+    path = Path(results) / PLAN_FILE
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{results} has no {PLAN_FILE}: run marl bench --profile NAME --results {results} first"
+        )
+    return Plan.from_dict(json.loads(path.read_text()))
+
+
+# ---- the state of a run ----------------------------------------------------------------------------------
+
+
+NEW, RESUME, COMPLETE = "new", "resume", "complete"
+
+
+@dataclass(frozen=True)
+class RunState:
+    """
+    Where a run stands in its results folder.
+
+    :param action: ``"complete"`` (skip), ``"resume"`` (from a checkpoint) or ``"new"`` (start from scratch).
+    :param folder: Its ``marl`` run folder, if one exists.
+    :param steps: Steps already done (the checkpoint's for ``resume``, the budget for ``complete``).
+    :param stale: A folder without a checkpoint, to remove before starting anew.
+    """
+
+    action: str
+    folder: Path | None = None
+    steps: int = 0
+    stale: Path | None = None
+
+
+def find_run_folder(root: Path, task: str) -> Path | None:
+    """
+    :param root: A run's ``-f`` root.
+    :param task: Its task id.
+    :return: The one ``marl`` run folder under it (``<group>/<task>_<k>`` with a ``config.yml``), or ``None``.
+    """
+    folders = sorted(path.parent for path in root.glob(f"*/{task}_*/{CONFIG_FILE}"))
+    if len(folders) > 1:
+        raise ValueError(f"{root} holds several run folders {[str(f) for f in folders]}; keep one of them")
+    return folders[0] if folders else None
+
+
+def is_complete(folder: Path, budget: int, eval_freq: int) -> bool:
+    """
+    :return: Whether the run folder holds evaluations up to its last scheduled one. The final model is not
+        required: committed result sets keep only each run's config.yml, progress.csv and evaluations.npz.
+    """
+    evaluations = read_evaluations(folder)
+    return (
+        evaluations is not None and len(evaluations.timesteps) > 0 and evaluations.timesteps.max() > budget - eval_freq
+    )
+
+
+def inspect_run(spec: RunSpec, results: Path) -> RunState:
+    """
+    Tell whether a run is done, resumable or to start, checking that an existing run folder is this run.
+
+    :param spec: The run.
+    :param results: The results folder.
+    :return: Its state.
+    :raises ValueError: The folder holds a run with other settings, or a final model without its evaluations.
+    """
+    folder = find_run_folder(results / spec.root, spec.task)
+    if folder is None:
+        return RunState(NEW)
+    config = read_run_config(folder)
+    expected = {
+        "algo": spec.algo,
+        "env": spec.task,
+        "prompt": spec.prompt,
+        "seed": spec.seed,
+        "n_timesteps": spec.budget,
+        "eval_freq": spec.eval_freq,
+        "eval_episodes": spec.eval_episodes,
+        "save_freq": spec.save_freq,
+        "params": parse_params(spec.param_items),
+    }
+    found = {name: getattr(config, name) for name in expected}
+    if spec.algo in ALGOS and ENV_BACKEND not in found["params"]:
+        # Its backend came from the zoo config (recorded in its hyperparameters) or, for a run made before the
+        # option existed, was mpe2 (what read_run_config fills in).
+        found["params"] = {**found["params"], ENV_BACKEND: config.hyperparameters.get(ENV_BACKEND)}
+    for name, value in expected.items():
+        if found[name] != value:
+            raise ValueError(
+                f"{folder} was trained with {name}={found[name]!r} but the plan asks for {value!r}; "
+                "use another --results folder or delete that run folder"
+            )
+    if is_complete(folder, spec.budget, spec.eval_freq):
+        return RunState(COMPLETE, folder, spec.budget)
+    if (folder / FINAL_MODEL_FILE).is_file():
+        raise ValueError(
+            f"{folder} has {FINAL_MODEL_FILE} but no evaluations up to step {spec.budget}; delete it to rerun"
+        )
+    checkpoint = latest_checkpoint(folder)
+    if checkpoint is not None:
+        return RunState(RESUME, folder, checkpoint.timesteps)
+    return RunState(NEW, stale=folder)
+
+
+def inspect_runs(specs: Iterable[RunSpec], results: Path) -> list[tuple[RunSpec, RunState]]:
+    """:return: Every run with its state (all checked before anything starts)."""
+    return [(spec, inspect_run(spec, results)) for spec in specs]
+
+
+def select_runs(plan: Plan, only: Sequence[str] = (), ablations: bool = True) -> list[RunSpec]:
+    """
+    :param plan: The plan.
+    :param only: Keep runs whose id contains any of these strings (all when empty).
+    :param ablations: Keep the runs that only ablation grids need.
+    :return: The runs to consider, in plan order.
+    """
+    main = {run_id for ids in plan.methods.values() for run_id in ids}
+    return [
+        spec
+        for spec in plan.runs
+        if (ablations or spec.run_id in main) and (not only or any(text in spec.run_id for text in only))
+    ]

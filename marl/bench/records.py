@@ -1,0 +1,144 @@
+"""
+What a results folder records about its runs' processes: ``runs.csv`` (one row per ``marl train`` process:
+wall-clock, CPU time, steps trained, exit status) and ``summary.json`` (the grid's wall-clock over all
+invocations of ``marl bench``).
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from marl.bench.plan import Plan, RunSpec
+
+RUNS_FILE = "runs.csv"
+SUMMARY_FILE = "summary.json"
+RUNS_COLUMNS = (
+    "run_id",
+    "algo",
+    "prompt",
+    "task",
+    "seed",
+    "action",
+    "start_step",
+    "end_step",
+    "returncode",
+    "wall_s",
+    "cpu_s",
+    "started_at",
+    "jobs",
+)
+
+
+@dataclass
+class Attempt:
+    """
+    One ``marl train`` process of a run (a run interrupted and resumed has several).
+
+    :param spec: The run.
+    :param action: ``"new"`` or ``"resume"``.
+    :param start_step: Steps done when it started.
+    :param started_at: ISO time it started.
+    :param end_step: Steps done when it ended (the budget, or its newest checkpoint's).
+    :param returncode: Exit status (130: interrupted).
+    :param wall_s: Wall-clock seconds of the process.
+    :param cpu_s: CPU seconds (user + system) of the process, which other load on the machine does not inflate.
+    """
+
+    spec: RunSpec
+    action: str
+    start_step: int
+    started_at: str
+    end_step: int = 0
+    returncode: int | None = None
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+
+    def row(self, jobs: int) -> dict[str, Any]:
+        """:return: Its ``runs.csv`` row."""
+        spec = self.spec
+        return {
+            "run_id": spec.run_id,
+            "algo": spec.algo,
+            "prompt": spec.prompt,
+            "task": spec.task,
+            "seed": spec.seed,
+            "action": self.action,
+            "start_step": self.start_step,
+            "end_step": self.end_step,
+            "returncode": self.returncode,
+            "wall_s": f"{self.wall_s:.2f}",
+            "cpu_s": f"{self.cpu_s:.2f}",
+            "started_at": self.started_at,
+            "jobs": jobs,
+        }
+
+
+def append_run_row(results: Path, attempt: Attempt, jobs: int) -> None:
+    """Append one attempt to ``runs.csv`` (with the header when the file is new)."""
+    path = results / RUNS_FILE
+    new = not path.is_file()
+    # An existing file keeps its own columns, so that its rows stay aligned.
+    columns = RUNS_COLUMNS if new else next(csv.reader(path.open()))
+    with path.open("a", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=columns, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+        writer.writerow(attempt.row(jobs))
+
+
+def read_run_rows(results: str | os.PathLike[str]) -> list[dict[str, str]]:
+    """:return: The rows of a results folder's ``runs.csv`` (none when it has none)."""
+    path = Path(results) / RUNS_FILE
+    if not path.is_file():
+        return []
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def now() -> str:
+    """:return: The local time, ISO 8601 to the second (as runs.csv and summary.json write it)."""
+    return datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+@dataclass
+class GridSummary:
+    """
+    The grid's wall-clock over all invocations of the harness, kept in ``summary.json``.
+
+    :param profile: Profile name.
+    :param budget: Steps per run.
+    :param runs_planned: Runs in the plan.
+    :param runs_complete: Runs complete after the latest invocation.
+    :param invocations: One mapping per invocation that launched runs (start, wall-clock, jobs, counts).
+    """
+
+    profile: str
+    budget: int
+    runs_planned: int
+    runs_complete: int = 0
+    invocations: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def total_wall_s(self) -> float:
+        """:return: Wall-clock seconds summed over the invocations."""
+        return float(sum(inv["wall_s"] for inv in self.invocations))
+
+    def save(self, results: Path) -> None:
+        """Write ``summary.json``."""
+        data = {**asdict(self), "total_wall_s": round(self.total_wall_s, 2)}
+        (results / SUMMARY_FILE).write_text(json.dumps(data, indent=1) + "\n")
+
+    @classmethod
+    def load(cls, results: Path, plan: Plan) -> GridSummary:
+        """:return: The folder's summary, or a new one for this plan."""
+        path = results / SUMMARY_FILE
+        summary = cls(plan.profile.name, plan.profile.budget, len(plan.runs))
+        if path.is_file():
+            summary.invocations = json.loads(path.read_text()).get("invocations", [])
+        return summary

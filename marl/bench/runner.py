@@ -1,0 +1,152 @@
+"""
+Running a grid: each run is one single-threaded ``python -m marl train`` process (``OMP_NUM_THREADS=1``,
+``--num-threads 1``), started, resumed or skipped by :func:`train_run` on a worker of the chosen backend
+(:mod:`marl.bench.backends`), which records one ``runs.csv`` row per process.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import marl
+from marl.bench.backends import run_tasks
+from marl.bench.plan import COMPLETE, RESUME, RunSpec, find_run_folder, inspect_run, is_complete
+from marl.bench.records import Attempt, append_run_row, now
+from marl.run_folder import latest_checkpoint
+
+#: Where ``marl train`` runs: the zoo config paths of a plan (``zoo_configs/<algo>.yml``) are relative to it.
+REPO_ROOT = Path(marl.__file__).resolve().parent.parent
+LOG_FILE = "train.log"
+#: One thread per run: small networks, and ``--jobs`` runs share the cores.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+INTERRUPTED = 130  # 128 + SIGINT, the shell's (and marl train's) convention
+STOP_GRACE_S = 120.0  # time an interrupted run gets to save its checkpoint
+
+
+class RunKilled(RuntimeError):
+    """A run's ``marl train`` process was killed (a signal other than the stop request): the Ray backend retries."""
+
+
+def steps_done(spec: RunSpec, results: Path) -> int:
+    """:return: The run's steps so far: the budget when complete, else its newest checkpoint's (0 without)."""
+    folder = find_run_folder(results / spec.root, spec.task)
+    if folder is None:
+        return 0
+    if is_complete(folder, spec.budget, spec.eval_freq):
+        return spec.budget
+    checkpoint = latest_checkpoint(folder)
+    return 0 if checkpoint is None else checkpoint.timesteps
+
+
+def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> Attempt | None:
+    """
+    Bring one run to its budget: inspect its folder (so that a retried task resumes from the newest checkpoint,
+    as a rerun of the grid does), then start or resume it as its own ``python -m marl train`` process, logging
+    to ``train.log``, and wait for it. A ``KeyboardInterrupt`` meanwhile (the backend's stop request) is passed
+    on as SIGINT, on which ``marl train`` saves a checkpoint; it is killed after :data:`STOP_GRACE_S`.
+
+    :param spec: The run.
+    :param results: The results folder (absolute).
+    :param raise_if_killed: Raise :class:`RunKilled` when the process dies of a signal (a Ray retry).
+    :return: The process's attempt record, ``None`` when the run was complete already.
+    """
+    state = inspect_run(spec, results)
+    if state.action == COMPLETE:
+        return None
+    root = results / spec.root
+    if state.stale is not None:
+        shutil.rmtree(state.stale)  # it has no checkpoint: nothing in it can be continued
+    root.mkdir(parents=True, exist_ok=True)
+    args = ["train", "--resume", str(state.folder)] if state.action == RESUME else spec.train_args(results)
+    command = [sys.executable, "-m", "marl", *args, "--num-threads", "1"]
+    attempt = Attempt(spec, state.action, state.steps, now())
+    print(f"start: {spec.run_id} ({state.action}{f' from step {state.steps}' if state.steps else ''})", flush=True)
+    cpu_before, start = _children_cpu_s(), time.perf_counter()
+    with (root / LOG_FILE).open("ab") as log:
+        # Its own session: a Ctrl-C in the terminal reaches the driver only, which stops each run once.
+        process = subprocess.Popen(
+            command,
+            cwd=REPO_ROOT,
+            env={**os.environ, **SINGLE_THREAD_ENV},
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        log.write(f"# {attempt.started_at} pid {process.pid}: {' '.join(command)}\n".encode())
+        log.flush()
+        try:
+            attempt.returncode = process.wait()
+        except KeyboardInterrupt:
+            process.send_signal(signal.SIGINT)
+            try:
+                attempt.returncode = process.wait(timeout=STOP_GRACE_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                attempt.returncode = process.wait()
+    # One process at a time per worker: the children's CPU time grew by exactly this one's.
+    attempt.wall_s, attempt.cpu_s = time.perf_counter() - start, _children_cpu_s() - cpu_before
+    attempt.end_step = steps_done(spec, results)
+    if raise_if_killed and attempt.returncode < 0 and attempt.returncode != -signal.SIGINT:
+        raise RunKilled(f"{spec.run_id}: marl train was killed by signal {-attempt.returncode}")
+    return attempt
+
+
+def run_grid(
+    todo: Sequence[RunSpec],
+    results: Path,
+    jobs: int,
+    backend: str = "local",
+    ray_address: str | None = None,
+    on_finish: Callable[[Attempt], None] | None = None,
+    echo: Callable[[str], None] = print,
+) -> list[Attempt]:
+    """
+    Run up to ``jobs`` runs side by side until all are done; Ctrl-C (or SIGTERM) stops every run cleanly (each
+    saves a checkpoint) so that the next invocation resumes them.
+
+    :param todo: Runs to start or resume.
+    :param results: The results folder (absolute).
+    :param jobs: Runs at once.
+    :param backend: ``"local"`` or ``"ray"`` (see :func:`marl.bench.backends.run_tasks`).
+    :param ray_address: Ray backend: the cluster; ``None``: a local Ray instance.
+    :param on_finish: Called with each finished attempt (after its row is in ``runs.csv``).
+    :param echo: Where progress lines go.
+    :return: The attempts, in the order they finished.
+    :raises KeyboardInterrupt: After the runs were stopped.
+    """
+    finished: list[Attempt] = []
+    train = functools.partial(train_run, results=results, raise_if_killed=backend == "ray")
+    tasks = run_tasks(train, todo, backend, jobs, ray_address, retry_exceptions=(RunKilled,))
+    try:
+        for _, attempt in tasks:
+            if attempt is None:
+                continue
+            append_run_row(results, attempt, jobs)
+            finished.append(attempt)
+            status = {0: "done", INTERRUPTED: "interrupted"}.get(
+                attempt.returncode, f"FAILED (exit {attempt.returncode}, see its {LOG_FILE})"
+            )
+            echo(
+                f"[{len(finished)}/{len(todo)}] {status}: {attempt.spec.run_id} in {attempt.wall_s:.0f} s "
+                f"(steps {attempt.start_step} -> {attempt.end_step})"
+            )
+            if on_finish is not None:
+                on_finish(attempt)
+    except KeyboardInterrupt:
+        echo("interrupted: the runs were stopped; each saved a checkpoint to resume from")
+        raise
+    return finished
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
