@@ -7,16 +7,23 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
 from marl.bench.plan import RunState, find_run_folder, inspect_run, load_plan
-from marl.bench.records import RUNS_FILE, SUMMARY_FILE
+from marl.bench.records import RUNS_FILE, SUMMARY_FILE, read_run_rows
 from marl.bench.report import REPORT_FILE
+from marl.bench.runner import INTERRUPTED, LOG_FILE
 from marl.cli import main
+from marl.run_folder import latest_checkpoint
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import collaborative
@@ -98,3 +105,93 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
     assert collaborative.main(["--results", str(results)]) == 0
     assert not (results / COLLABORATIVE_FILE).exists()
+
+
+# ---- backends ----------------------------------------------------------------------------------------------
+
+ONE_RUN = ["--profile", "smoke", "--only", "qmix/spread-3/seed0"]
+
+
+def _evaluations_of(results: Path) -> dict[str, dict[str, np.ndarray]]:
+    """:return: Each run's ``evaluations.npz``, by run id."""
+    plan = load_plan(results)
+    found = {}
+    for spec in plan.runs:
+        folder = find_run_folder(results / spec.root, spec.task)
+        if folder is not None:
+            found[spec.run_id] = dict(np.load(folder / "evaluations.npz"))
+    return found
+
+
+def _assert_same_evaluations(a: Path, b: Path) -> None:
+    first, second = _evaluations_of(a), _evaluations_of(b)
+    assert first and list(first) == list(second)
+    for run_id, arrays in first.items():
+        for key, value in arrays.items():
+            np.testing.assert_array_equal(value, second[run_id][key], err_msg=f"{run_id}: {key}")
+
+
+def _start_bench(results: Path, *args: str) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "marl", "bench", *ONE_RUN, "--results", str(results), *args]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_for_checkpoint(results: Path, process: subprocess.Popen[str], timeout: float = 120.0) -> Path:
+    """:return: The one run's folder, once it holds a checkpoint."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and process.poll() is None:
+        folders = list((results / "raw").glob("*/*/seed0/*/*/config.yml"))
+        if folders and latest_checkpoint(folders[0].parent) is not None:
+            return folders[0].parent
+        time.sleep(0.2)
+    raise AssertionError(f"no checkpoint appeared; bench output:\n{process.communicate()[0]}")
+
+
+def test_ray_backend_gives_the_evaluations_of_the_local_pool(tmp_path):
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    assert main(["bench", *ONE_RUN, "--results", str(local), "--budget", "600"]) == 0
+    assert main(["bench", *ONE_RUN, "--results", str(ray), "--budget", "600", "--backend", "ray", "--jobs", "1"]) == 0
+    _assert_same_evaluations(local, ray)
+    (row,) = read_run_rows(ray)
+    assert row["returncode"] == "0" and row["end_step"] == "600" and float(row["cpu_s"]) > 0
+    assert json.loads((ray / SUMMARY_FILE).read_text())["invocations"][0]["backend"] == "ray"
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_ctrl_c_stops_a_run_at_a_checkpoint_and_the_next_invocation_resumes_it(tmp_path, backend):
+    results = tmp_path / "results"
+    process = _start_bench(results, "--budget", "2400", "--backend", backend)
+    _wait_for_checkpoint(results, process)
+    process.send_signal(signal.SIGINT)
+    output = process.communicate(timeout=180)[0]
+    assert process.returncode == INTERRUPTED, output
+    (row,) = read_run_rows(results)
+    assert row["returncode"] == str(INTERRUPTED) and 600 <= int(row["end_step"]) < 2400, output
+    assert main(["bench", *ONE_RUN, "--results", str(results), "--budget", "2400", "--backend", backend]) == 0
+    resumed = read_run_rows(results)[-1]
+    assert resumed["action"] == "resume" and resumed["start_step"] == row["end_step"] and resumed["end_step"] == "2400"
+
+
+@pytest.mark.slow
+def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
+    results = tmp_path / "results"
+    process = _start_bench(results, "--budget", "2400", "--backend", "ray")
+    folder = _wait_for_checkpoint(results, process)
+    log = (folder.parent.parent / LOG_FILE).read_text()
+    (pid,) = [int(line.split(" pid ")[1].split(":")[0]) for line in log.splitlines() if " pid " in line]
+    os.kill(pid, signal.SIGKILL)
+    output = process.communicate(timeout=300)[0]
+    assert process.returncode == 0, output
+    commands = [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
+    assert len(commands) == 2 and "--resume" in commands[1]
+    (row,) = read_run_rows(results)  # the killed process's task was retried; the retry's row
+    assert row["action"] == "resume" and int(row["start_step"]) >= 600 and row["end_step"] == "2400"
+
+
+@pytest.mark.slow
+def test_smoke_profile_gives_identical_evaluations_with_two_jobs_and_on_ray(tmp_path):
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    assert main(["bench", "--profile", "smoke", "--results", str(local), "--jobs", "2"]) == 0
+    assert main(["bench", "--profile", "smoke", "--results", str(ray), "--backend", "ray", "--jobs", "2"]) == 0
+    assert len(_evaluations_of(local)) == 7
+    _assert_same_evaluations(local, ray)

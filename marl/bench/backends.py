@@ -32,6 +32,7 @@ Result = TypeVar("Result")
 
 BACKENDS = ("local", "ray")
 DEFAULT_MAX_RETRIES = 3
+RAY_WAIT_S = 0.5  # how soon a Ctrl-C reaches the Ray driver's loop
 RAY_MISSING = "the ray backend needs Ray, which is not installed: pip install sb3-ctx[ray]"
 
 
@@ -119,10 +120,13 @@ class _RunningCall:
     def call(cls, fn: Callable[[Item], Result], item: Item) -> Result:
         """:return: ``fn(item)``, interruptible by :meth:`interrupt`."""
         cls.running, cls.interrupted = True, False
+        # Ray's workers block SIGINT; unblocked, it reaches the call and any process the call starts.
+        mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         try:
             return fn(item)
         finally:
             cls.running = False
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def _interrupt_main_when(wait: Callable[[], Any]) -> None:
@@ -232,7 +236,8 @@ def _run_ray(
         stopping.set()
         stop.set.remote()
 
-    pending, in_flight = iter(items), {}
+    pending = iter(items)
+    in_flight: dict[Any, Item] = {}
     try:
         with _stop_on_signals(request_stop):
             while True:
@@ -243,13 +248,18 @@ def _run_ray(
                     in_flight[call.remote(fn, item, stop, stop_id)] = item
                 if not in_flight:
                     break
-                (ref,), _ = ray.wait(list(in_flight), num_returns=1)
+                # With a timeout: Ray runs no Python signal handler while it waits.
+                done, _ = ray.wait(list(in_flight), num_returns=1, timeout=RAY_WAIT_S)
+                if not done:
+                    continue
+                ref = done[0]
                 item = in_flight.pop(ref)
                 try:
                     result = ray.get(ref)
                 except BaseException:
                     request_stop()  # and let the other calls stop as cleanly as on Ctrl-C
-                    ray.wait(list(in_flight), num_returns=len(in_flight))
+                    if in_flight:
+                        ray.wait(list(in_flight), num_returns=len(in_flight))
                     raise
                 if not isinstance(result, _NotStarted):
                     yield item, result
