@@ -76,6 +76,7 @@ def run_tasks(
         if ray_address is not None:
             raise ValueError("a Ray address needs the ray backend")
         return _run_local(fn, list(items), jobs or os.cpu_count() or 1)
+    _import_ray()  # fails here, not at the first result, when Ray is missing
     return _run_ray(fn, list(items), jobs, ray_address, max_retries, retry_exceptions)
 
 
@@ -129,8 +130,9 @@ class _RunningCall:
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
-def _interrupt_main_when(wait: Callable[[], Any]) -> None:
-    """Start a thread that, once ``wait()`` returns, sends SIGINT to this process's main thread if a call runs."""
+def _interrupt_this_thread_when(wait: Callable[[], Any]) -> None:
+    """Start a thread that, once ``wait()`` returns, sends SIGINT to the calling thread if a call runs."""
+    target = threading.get_ident()
 
     def watch() -> None:
         try:
@@ -138,7 +140,7 @@ def _interrupt_main_when(wait: Callable[[], Any]) -> None:
         except Exception:  # the stop flag went away with its driver: nothing to stop
             return
         if _RunningCall.running:
-            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+            signal.pthread_kill(target, signal.SIGINT)
 
     threading.Thread(target=watch, name="stop-watcher", daemon=True).start()
 
@@ -152,7 +154,7 @@ def _start_local_worker(stop: Any) -> None:
     global _local_stop
     _local_stop = stop
     signal.signal(signal.SIGINT, _RunningCall.interrupt)  # also when the driver inherited SIGINT ignored
-    _interrupt_main_when(stop.wait)
+    _interrupt_this_thread_when(stop.wait)
 
 
 def _local_call(fn: Callable[[Item], Result], item: Item) -> Result | _NotStarted:
@@ -209,7 +211,7 @@ def _ray_call(fn: Callable[[Item], Result], item: Item, stop: Any, stop_id: str)
         return _NotStarted()
     if stop_id not in _ray_watched:
         _ray_watched.add(stop_id)
-        _interrupt_main_when(lambda: ray.get(stop.wait.remote()))
+        _interrupt_this_thread_when(lambda: ray.get(stop.wait.remote()))
     previous = signal.signal(signal.SIGINT, _RunningCall.interrupt)
     try:
         return _RunningCall.call(fn, item)
@@ -236,15 +238,13 @@ def _run_ray(
         stopping.set()
         stop.set.remote()
 
-    pending = iter(items)
+    pending = list(reversed(items))
     in_flight: dict[Any, Item] = {}
     try:
         with _stop_on_signals(request_stop):
             while True:
-                while not stopping.is_set() and len(in_flight) < at_once:
-                    item = next(pending, _NotStarted)
-                    if item is _NotStarted:
-                        break
+                while pending and not stopping.is_set() and len(in_flight) < at_once:
+                    item = pending.pop()
                     in_flight[call.remote(fn, item, stop, stop_id)] = item
                 if not in_flight:
                     break

@@ -30,6 +30,7 @@ LOG_FILE = "train.log"
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 INTERRUPTED = 130  # 128 + SIGINT, the shell's (and marl train's) convention
 STOP_GRACE_S = 120.0  # time an interrupted run gets to save its checkpoint
+STATUS: dict[int | None, str] = {0: "done", INTERRUPTED: "interrupted"}
 
 
 class RunKilled(RuntimeError):
@@ -132,9 +133,7 @@ def run_grid(
                 continue
             append_run_row(results, attempt, jobs)
             finished.append(attempt)
-            status = {0: "done", INTERRUPTED: "interrupted"}.get(
-                attempt.returncode, f"FAILED (exit {attempt.returncode}, see its {LOG_FILE})"
-            )
+            status = STATUS.get(attempt.returncode, f"FAILED (exit {attempt.returncode}, see its {LOG_FILE})")
             echo(
                 f"[{len(finished)}/{len(todo)}] {status}: {attempt.spec.run_id} in {attempt.wall_s:.0f} s "
                 f"(steps {attempt.start_step} -> {attempt.end_step})"

@@ -2,8 +2,8 @@
 # qmix_beta / iql_beta settings (zoo_configs/paper-era/<algo>.yml, every value sourced there): 8 envs, one
 # RMSprop update per 8 episodes, no reward standardisation. Plain and prompted runs share everything but the
 # prompting; the paper's preset (tree, pool) and the prompting screen's `ours` (tree) are the prompted methods.
-#   python benchmarks/reproduce.py --profile paper-era --results results/paper-era --jobs 2
-#   python benchmarks/report.py --results results/paper-era --out docs/paper-era.md
+#   marl bench --profile paper-era --results results/paper-era --jobs 2
+#   marl report results/paper-era --out docs/paper-era.md
 name: paper-era
 conf: paper-era
 budget: 300000

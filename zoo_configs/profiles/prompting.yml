@@ -1,8 +1,8 @@
 # The `prompting` screen (issue 11): QMIX on spread-3, 25k steps, screening seeds 0-2. Each ablation is one
 # hypothesis, one prompt_config option of ours against the paper preset (the main grid's QMIX+tree run); the
 # tuned-plain row asks whether prompting beats simply exploring less.
-#   python benchmarks/reproduce.py --profile prompting --results results/prompting --jobs 2
-#   python benchmarks/report.py --results results/prompting --out docs/prompting_screen.md
+#   marl bench --profile prompting --results results/prompting --jobs 2
+#   marl report results/prompting --out docs/prompting_screen.md
 # Confirmation runs on seeds never looked at here are the `prompting-confirm` profile.
 name: prompting
 budget: 25000

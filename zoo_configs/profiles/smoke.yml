@@ -1,5 +1,5 @@
-# The `smoke` profile: the smallest real grid, for tests/test_reproduce.py and a first look at the harness.
-#   python benchmarks/reproduce.py --profile smoke --results /tmp/smoke --jobs 2
+# The `smoke` profile: the smallest real grid, for tests/test_bench.py and a first look at the harness.
+#   marl bench --profile smoke --results /tmp/smoke --jobs 2
 # 1200 steps are 48 episodes of spread-3: the tree is built after 8 and the predictor drives some steps.
 name: smoke
 budget: 1200
