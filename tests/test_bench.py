@@ -172,20 +172,42 @@ def test_ctrl_c_stops_a_run_at_a_checkpoint_and_the_next_invocation_resumes_it(t
     assert resumed["action"] == "resume" and resumed["start_step"] == row["end_step"] and resumed["end_step"] == "2400"
 
 
+def _train_commands(folder: Path) -> list[str]:
+    """:return: The ``marl train`` command lines in a run's ``train.log``, one per process."""
+    return [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
+
+
 @pytest.mark.slow
 def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
     results = tmp_path / "results"
     process = _start_bench(results, "--budget", "2400", "--backend", "ray")
     folder = _wait_for_checkpoint(results, process)
-    log = (folder.parent.parent / LOG_FILE).read_text()
-    (pid,) = [int(line.split(" pid ")[1].split(":")[0]) for line in log.splitlines() if " pid " in line]
-    os.kill(pid, signal.SIGKILL)
+    (command,) = _train_commands(folder)
+    os.kill(int(command.split(" pid ")[1].split(":")[0]), signal.SIGKILL)
     output = process.communicate(timeout=300)[0]
     assert process.returncode == 0, output
-    commands = [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
+    commands = _train_commands(folder)
     assert len(commands) == 2 and "--resume" in commands[1]
     (row,) = read_run_rows(results)  # the killed process's task was retried; the retry's row
     assert row["action"] == "resume" and int(row["start_step"]) >= 600 and row["end_step"] == "2400"
+
+
+@pytest.mark.slow
+def test_a_run_outlives_its_killed_ray_worker_and_the_retry_waits_for_it(tmp_path):
+    results = tmp_path / "results"
+    process = _start_bench(results, "--budget", "2400", "--backend", "ray")
+    folder = _wait_for_checkpoint(results, process)
+    (command,) = _train_commands(folder)
+    worker = int(Path(f"/proc/{command.split(' pid ')[1].split(':')[0]}/stat").read_text().split()[3])
+    os.kill(worker, signal.SIGKILL)  # the Ray worker that waits for marl train
+    output = process.communicate(timeout=300)[0]
+    assert process.returncode == 0, output
+    spec = load_plan(results).run("qmix/spread-3/seed0")
+    assert inspect_run(spec, results).action == "complete"
+    # Either marl train ran on to the end and the retry found the run complete, or it died with its worker and
+    # the retry resumed it; never two processes of one run at once.
+    commands = _train_commands(folder)
+    assert len(commands) == 1 or "--resume" in commands[1], commands
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ Running a grid: each run is one single-threaded ``python -m marl train`` process
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import os
 import resource
@@ -50,29 +51,34 @@ def steps_done(spec: RunSpec, results: Path) -> int:
 
 def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> Attempt | None:
     """
-    Bring one run to its budget: inspect its folder (so that a retried task resumes from the newest checkpoint,
-    as a rerun of the grid does), then start or resume it as its own ``python -m marl train`` process, logging
-    to ``train.log``, and wait for it. A ``KeyboardInterrupt`` meanwhile (the backend's stop request) is passed
-    on as SIGINT, on which ``marl train`` saves a checkpoint; it is killed after :data:`STOP_GRACE_S`.
+    Bring one run to its budget: once any earlier process of the run has ended, inspect its folder (so that a
+    retried task resumes from the newest checkpoint, as a rerun of the grid does), then start or resume it as its
+    own ``python -m marl train`` process, logging to ``train.log``, and wait for it. A ``KeyboardInterrupt``
+    meanwhile (the backend's stop request) is passed on as SIGINT, on which ``marl train`` saves a checkpoint; it
+    is killed after :data:`STOP_GRACE_S`.
 
     :param spec: The run.
     :param results: The results folder (absolute).
     :param raise_if_killed: Raise :class:`RunKilled` when the process dies of a signal (a Ray retry).
     :return: The process's attempt record, ``None`` when the run was complete already.
     """
-    state = inspect_run(spec, results)
-    if state.action == COMPLETE:
-        return None
     root = results / spec.root
-    if state.stale is not None:
-        shutil.rmtree(state.stale)  # it has no checkpoint: nothing in it can be continued
     root.mkdir(parents=True, exist_ok=True)
-    args = ["train", "--resume", str(state.folder)] if state.action == RESUME else spec.train_args(results)
-    command = [sys.executable, "-m", "marl", *args, "--num-threads", "1"]
-    attempt = Attempt(spec, state.action, state.steps, now())
-    print(f"start: {spec.run_id} ({state.action}{f' from step {state.steps}' if state.steps else ''})", flush=True)
-    cpu_before, start = _children_cpu_s(), time.perf_counter()
     with (root / LOG_FILE).open("ab") as log:
+        # marl train inherits the log and with it this lock, which it holds while it lives: a retry whose worker
+        # died waits here for the orphaned run to end, then continues from where that one stopped.
+        fcntl.flock(log, fcntl.LOCK_EX)
+        state = inspect_run(spec, results)
+        if state.action == COMPLETE:
+            return None
+        if state.stale is not None:
+            shutil.rmtree(state.stale)  # it has no checkpoint: nothing in it can be continued
+        args = ["train", "--resume", str(state.folder)] if state.action == RESUME else spec.train_args(results)
+        command = [sys.executable, "-m", "marl", *args, "--num-threads", "1"]
+        attempt = Attempt(spec, state.action, state.steps, now())
+        steps = f" from step {state.steps}" if state.steps else ""
+        print(f"start: {spec.run_id} ({state.action}{steps})", flush=True)
+        cpu_before, start = _children_cpu_s(), time.perf_counter()
         # Its own session: a Ctrl-C in the terminal reaches the driver only, which stops each run once.
         process = subprocess.Popen(
             command,
