@@ -26,7 +26,8 @@ import numpy as np
 import torch as th
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
-from marl.bench.plan import RunSpec, find_run_folder, load_plan
+from marl.bench.plan import RunSpec, load_plan
+from marl.bench.run_state import find_run_folder
 from marl.callbacks import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, make_eval_runner, run_evaluation
 from marl.cli import ALGOS
 from marl.run_folder import PROMPT_NONE, model_checkpoints, read_evaluations

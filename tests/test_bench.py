@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
-from marl.bench.plan import RunState, find_run_folder, inspect_run, load_plan
+from marl.bench.plan import load_plan
 from marl.bench.records import RUNS_FILE, SUMMARY_FILE, read_run_rows
 from marl.bench.report import REPORT_FILE
+from marl.bench.run_state import RunState, find_run_folder, inspect_run
 from marl.bench.runner import INTERRUPTED, LOG_FILE
 from marl.cli import main
 from marl.run_folder import latest_checkpoint
@@ -177,13 +178,19 @@ def _train_commands(folder: Path) -> list[str]:
     return [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
 
 
-@pytest.mark.slow
-def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
-    results = tmp_path / "results"
+def _ray_run_at_its_first_checkpoint(results: Path) -> tuple[subprocess.Popen[str], Path, int]:
+    """:return: ``marl bench --backend ray`` of one run, its run folder and the pid of its ``marl train``."""
     process = _start_bench(results, "--budget", "2400", "--backend", "ray")
     folder = _wait_for_checkpoint(results, process)
     (command,) = _train_commands(folder)
-    os.kill(int(command.split(" pid ")[1].split(":")[0]), signal.SIGKILL)
+    return process, folder, int(command.split(" pid ")[1].split(":")[0])
+
+
+@pytest.mark.slow
+def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
+    results = tmp_path / "results"
+    process, folder, pid = _ray_run_at_its_first_checkpoint(results)
+    os.kill(pid, signal.SIGKILL)
     output = process.communicate(timeout=300)[0]
     assert process.returncode == 0, output
     commands = _train_commands(folder)
@@ -195,10 +202,8 @@ def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
 @pytest.mark.slow
 def test_a_run_outlives_its_killed_ray_worker_and_the_retry_waits_for_it(tmp_path):
     results = tmp_path / "results"
-    process = _start_bench(results, "--budget", "2400", "--backend", "ray")
-    folder = _wait_for_checkpoint(results, process)
-    (command,) = _train_commands(folder)
-    worker = int(Path(f"/proc/{command.split(' pid ')[1].split(':')[0]}/stat").read_text().split()[3])
+    process, folder, pid = _ray_run_at_its_first_checkpoint(results)
+    worker = int(Path(f"/proc/{pid}/stat").read_text().split()[3])
     os.kill(worker, signal.SIGKILL)  # the Ray worker that waits for marl train
     output = process.communicate(timeout=300)[0]
     assert process.returncode == 0, output

@@ -1,4 +1,4 @@
-"""Tests of ``marl bench``'s profiles, their expansion into a plan and the state of each run (``marl.bench``)."""
+"""Tests of ``marl bench``'s profiles, their expansion into a plan and the state of each run."""
 
 from __future__ import annotations
 
@@ -8,17 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from marl.bench.plan import (
-    RunSpec,
-    RunState,
-    expand,
-    inspect_run,
-    load_plan,
-    resolved_hyperparameters,
-    select_runs,
-    write_plan,
-)
+from marl.bench.plan import RunSpec, expand, load_plan, resolved_hyperparameters, select_runs, write_plan
 from marl.bench.profile import Profile, format_param_value, load_profile
+from marl.bench.run_state import RunState, inspect_run
 from marl.cli import main, parse_params
 from marl.run_folder import RunConfig, checkpoint_paths, write_run_config
 
@@ -187,19 +179,7 @@ def test_param_values_round_trip_through_the_cli_parser():
 def _run_folder(results: Path, spec: RunSpec, **changes) -> Path:
     folder = results / spec.root / spec.algo / f"{spec.task}_1"
     folder.mkdir(parents=True)
-    settings = {
-        "algo": spec.algo,
-        "env": spec.task,
-        "prompt": spec.prompt,
-        "seed": spec.seed,
-        "n_timesteps": spec.budget,
-        "eval_freq": spec.eval_freq,
-        "eval_episodes": spec.eval_episodes,
-        "save_freq": spec.save_freq,
-        "device": "cpu",
-        "params": parse_params(spec.param_items),
-    }
-    write_run_config(folder, RunConfig(**{**settings, **changes}))
+    write_run_config(folder, RunConfig(**{**spec.run_settings, "device": "cpu", **changes}))
     return folder
 
 

@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from marl.bench.plan import Plan, RunSpec, find_run_folder, is_complete
+from marl.bench.plan import Plan, RunSpec
 from marl.bench.records import read_run_rows
+from marl.bench.run_state import find_run_folder, is_complete
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.plotting import RunCurve, aggregate
 from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, read_progress, read_run_config

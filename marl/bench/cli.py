@@ -26,9 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from marl.bench.backends import BACKENDS, init_ray
-from marl.bench.plan import COMPLETE, NEW, RESUME, expand, inspect_runs, select_runs, write_plan
+from marl.bench.plan import expand, select_runs, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
+from marl.bench.run_state import COMPLETE, NEW, RESUME, inspect_runs
 from marl.bench.runner import INTERRUPTED, run_grid, steps_done
 
 

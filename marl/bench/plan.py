@@ -1,14 +1,6 @@
 """
-A profile expanded into its runs (``plan.json``), and where each run stands in a results folder: complete
-(skipped), resumable from a checkpoint, or to start.
-
-A results folder holds one plan; every run trains into its own ``-f`` root ``<results>/raw/<run id>/``, so finding,
-skipping and resuming a run is deterministic:
-
-- a run whose folder holds evaluations up to the budget is complete and skipped (its model may be absent:
-  committed result sets keep only each run's config.yml, progress.csv and evaluations.npz);
-- a run interrupted after a checkpoint continues with ``marl train --resume``;
-- a run folder with no checkpoint is removed and the run starts over.
+A profile expanded into its runs: the plan, which a results folder keeps as ``plan.json`` (one plan per folder),
+each run with the ``marl train`` arguments that start it and its folder under ``<results>/raw/``.
 """
 
 from __future__ import annotations
@@ -16,7 +8,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -24,15 +16,7 @@ from typing import Any
 from marl.algorithms import LEGACY_ENV_BACKEND
 from marl.bench.profile import Profile, format_param_value, zoo_config
 from marl.cli import ALGOS, parse_params, run_hyperparameters
-from marl.run_folder import (
-    CONFIG_FILE,
-    FINAL_MODEL_FILE,
-    PROMPT_NONE,
-    latest_checkpoint,
-    read_evaluations,
-    read_run_config,
-    run_group_folder,
-)
+from marl.run_folder import PROMPT_NONE, run_group_folder
 from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR
 
 PLAN_FILE = "plan.json"
@@ -82,6 +66,21 @@ class RunSpec:
     def param_items(self) -> list[str]:
         """:return: The ``--params`` arguments, ``KEY:VALUE``."""
         return [f"{key}:{format_param_value(value)}" for key, value in self.params]
+
+    @property
+    def run_settings(self) -> dict[str, Any]:
+        """:return: What the ``config.yml`` of this run's folder holds (as :class:`marl.run_folder.RunConfig`)."""
+        return {
+            "algo": self.algo,
+            "env": self.task,
+            "prompt": self.prompt,
+            "seed": self.seed,
+            "n_timesteps": self.budget,
+            "eval_freq": self.eval_freq,
+            "eval_episodes": self.eval_episodes,
+            "save_freq": self.save_freq,
+            "params": parse_params(self.param_items),
+        }
 
     def train_args(self, results: Path) -> list[str]:
         """
@@ -305,104 +304,6 @@ def load_plan(results: str | os.PathLike[str]) -> Plan:
             f"{results} has no {PLAN_FILE}: run marl bench --profile NAME --results {results} first"
         )
     return Plan.from_dict(json.loads(path.read_text()))
-
-
-# ---- the state of a run ----------------------------------------------------------------------------------
-
-
-NEW, RESUME, COMPLETE = "new", "resume", "complete"
-
-
-@dataclass(frozen=True)
-class RunState:
-    """
-    Where a run stands in its results folder.
-
-    :param action: ``"complete"`` (skip), ``"resume"`` (from a checkpoint) or ``"new"`` (start from scratch).
-    :param folder: Its ``marl`` run folder, if one exists.
-    :param steps: Steps already done (the checkpoint's for ``resume``, the budget for ``complete``).
-    :param stale: A folder without a checkpoint, to remove before starting anew.
-    """
-
-    action: str
-    folder: Path | None = None
-    steps: int = 0
-    stale: Path | None = None
-
-
-def find_run_folder(root: Path, task: str) -> Path | None:
-    """
-    :param root: A run's ``-f`` root.
-    :param task: Its task id.
-    :return: The one ``marl`` run folder under it (``<group>/<task>_<k>`` with a ``config.yml``), or ``None``.
-    """
-    folders = sorted(path.parent for path in root.glob(f"*/{task}_*/{CONFIG_FILE}"))
-    if len(folders) > 1:
-        raise ValueError(f"{root} holds several run folders {[str(f) for f in folders]}; keep one of them")
-    return folders[0] if folders else None
-
-
-def is_complete(folder: Path, budget: int, eval_freq: int) -> bool:
-    """
-    :return: Whether the run folder holds evaluations up to its last scheduled one. The final model is not
-        required: committed result sets keep only each run's config.yml, progress.csv and evaluations.npz.
-    """
-    evaluations = read_evaluations(folder)
-    return (
-        evaluations is not None and len(evaluations.timesteps) > 0 and evaluations.timesteps.max() > budget - eval_freq
-    )
-
-
-def inspect_run(spec: RunSpec, results: Path) -> RunState:
-    """
-    Tell whether a run is done, resumable or to start, checking that an existing run folder is this run.
-
-    :param spec: The run.
-    :param results: The results folder.
-    :return: Its state.
-    :raises ValueError: The folder holds a run with other settings, or a final model without its evaluations.
-    """
-    folder = find_run_folder(results / spec.root, spec.task)
-    if folder is None:
-        return RunState(NEW)
-    config = read_run_config(folder)
-    expected = {
-        "algo": spec.algo,
-        "env": spec.task,
-        "prompt": spec.prompt,
-        "seed": spec.seed,
-        "n_timesteps": spec.budget,
-        "eval_freq": spec.eval_freq,
-        "eval_episodes": spec.eval_episodes,
-        "save_freq": spec.save_freq,
-        "params": parse_params(spec.param_items),
-    }
-    found = {name: getattr(config, name) for name in expected}
-    if spec.algo in ALGOS and ENV_BACKEND not in found["params"]:
-        # Its backend came from the zoo config (recorded in its hyperparameters) or, for a run made before the
-        # option existed, was mpe2 (what read_run_config fills in).
-        found["params"] = {**found["params"], ENV_BACKEND: config.hyperparameters.get(ENV_BACKEND)}
-    for name, value in expected.items():
-        if found[name] != value:
-            raise ValueError(
-                f"{folder} was trained with {name}={found[name]!r} but the plan asks for {value!r}; "
-                "use another --results folder or delete that run folder"
-            )
-    if is_complete(folder, spec.budget, spec.eval_freq):
-        return RunState(COMPLETE, folder, spec.budget)
-    if (folder / FINAL_MODEL_FILE).is_file():
-        raise ValueError(
-            f"{folder} has {FINAL_MODEL_FILE} but no evaluations up to step {spec.budget}; delete it to rerun"
-        )
-    checkpoint = latest_checkpoint(folder)
-    if checkpoint is not None:
-        return RunState(RESUME, folder, checkpoint.timesteps)
-    return RunState(NEW, stale=folder)
-
-
-def inspect_runs(specs: Iterable[RunSpec], results: Path) -> list[tuple[RunSpec, RunState]]:
-    """:return: Every run with its state (all checked before anything starts)."""
-    return [(spec, inspect_run(spec, results)) for spec in specs]
 
 
 def select_runs(plan: Plan, only: Sequence[str] = (), ablations: bool = True) -> list[RunSpec]:

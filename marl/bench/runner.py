@@ -20,8 +20,9 @@ from pathlib import Path
 
 import marl
 from marl.bench.backends import run_tasks
-from marl.bench.plan import COMPLETE, RESUME, RunSpec, find_run_folder, inspect_run, is_complete
+from marl.bench.plan import RunSpec
 from marl.bench.records import Attempt, append_run_row, now
+from marl.bench.run_state import COMPLETE, RESUME, find_run_folder, inspect_run, is_complete
 from marl.run_folder import latest_checkpoint
 
 #: Where ``marl train`` runs: the zoo config paths of a plan (``zoo_configs/<algo>.yml``) are relative to it.
