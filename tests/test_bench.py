@@ -158,7 +158,7 @@ def test_ray_backend_gives_the_evaluations_of_the_local_pool(tmp_path):
     assert json.loads((ray / SUMMARY_FILE).read_text())["invocations"][0]["backend"] == "ray"
 
 
-@pytest.mark.parametrize("backend", ["local", "ray"])
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.slow)])
 def test_ctrl_c_stops_a_run_at_a_checkpoint_and_the_next_invocation_resumes_it(tmp_path, backend):
     results = tmp_path / "results"
     process = _start_bench(results, "--budget", "2400", "--backend", backend)
