@@ -55,7 +55,7 @@ def run_tasks(
     subprocess saved a checkpoint) is still yielded; then the iterator raises ``KeyboardInterrupt``.
 
     An exception raised by a call (after the Ray retries) stops the other calls the same way and is raised from
-    the iterator.
+    the iterator; so does closing the iterator early (``break`` out of the loop).
 
     :param fn: A picklable callable (a module-level function, or a :func:`functools.partial` of one).
     :param items: Its picklable arguments, one call each.
@@ -250,19 +250,16 @@ def _run_ray(
                     break
                 # With a timeout: Ray runs no Python signal handler while it waits.
                 done, _ = ray.wait(list(in_flight), num_returns=1, timeout=RAY_WAIT_S)
-                if not done:
-                    continue
-                ref = done[0]
-                item = in_flight.pop(ref)
-                try:
-                    result = ray.get(ref)
-                except BaseException:
-                    request_stop()  # and let the other calls stop as cleanly as on Ctrl-C
-                    if in_flight:
-                        ray.wait(list(in_flight), num_returns=len(in_flight))
-                    raise
-                if not isinstance(result, _NotStarted):
-                    yield item, result
+                if done:
+                    item = in_flight.pop(done[0])
+                    result = ray.get(done[0])
+                    if not isinstance(result, _NotStarted):
+                        yield item, result
+    except BaseException:
+        request_stop()  # and let the other calls stop as cleanly as on Ctrl-C
+        if in_flight:
+            ray.wait(list(in_flight), num_returns=len(in_flight))
+        raise
     finally:
         ray.kill(stop)
     if stopping.is_set():

@@ -33,14 +33,13 @@ from marl.bench.run_state import COMPLETE, NEW, RESUME, inspect_runs
 from marl.bench.runner import INTERRUPTED, run_grid, steps_done
 
 
-def add_commands(commands: Any, parents: list[argparse.ArgumentParser] | None = None) -> None:
+def add_commands(commands: Any) -> None:
     """
     Add ``bench`` and ``report`` to the ``marl`` subcommands, each with its handler (``args.handler(args)``).
 
     :param commands: The ``marl`` parser's subparsers action.
-    :param parents: Parsers whose options both commands take too (none by default).
     """
-    bench = commands.add_parser("bench", help="run an experiment grid from a profile", parents=parents or [])
+    bench = commands.add_parser("bench", help="run an experiment grid from a profile")
     bench.set_defaults(handler=bench_command)
     bench.add_argument("--profile", required=True, help="profile name (zoo_configs/profiles/<name>.yml) or path")
     bench.add_argument("--results", required=True, help="results folder (plan.json, runs.csv, summary.json, raw/)")
