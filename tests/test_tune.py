@@ -102,3 +102,11 @@ def test_tune_errors_name_what_is_wrong(tmp_path, capsys):
     assert main([*TUNE[:-4], "--eval-freq", "1000", "--n-trials", "1", "-f", str(tmp_path)]) == 1
     assert "--eval-freq 1000 > -n 600" in capsys.readouterr().err
     assert not Path(tmp_path / BEST_FILE).exists()
+
+
+@pytest.mark.slow
+def test_tune_runs_its_trials_as_ray_tasks(tmp_path):
+    assert main([*TUNE, "--n-trials", "2", "-f", str(tmp_path), "--jobs", "2", "--backend", "ray"]) == 0
+    study = optuna.load_study(study_name="marl-tune", storage=storage_url(tmp_path, None))
+    assert finished_trials(study) == 2
+    assert (tmp_path / BEST_FILE).is_file()

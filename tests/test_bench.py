@@ -1,0 +1,224 @@
+"""
+``marl bench`` end to end on the ``smoke`` profile: a grid runs, skips complete runs, resumes interrupted ones and
+reports, on the local process pool and on Ray.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from marl.bench.aggregate import COLLABORATIVE_FILE
+from marl.bench.plan import load_plan
+from marl.bench.records import RUNS_FILE, SUMMARY_FILE, read_run_rows
+from marl.bench.report import REPORT_FILE
+from marl.bench.run_state import RunState, find_run_folder, inspect_run
+from marl.bench.runner import INTERRUPTED, LOG_FILE
+from marl.cli import main
+from marl.run_folder import latest_checkpoint
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+import collaborative
+
+# ---- end to end --------------------------------------------------------------------------------------------
+
+
+def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
+    results, out = tmp_path / "results", tmp_path / "docs" / "results.md"
+    args = ["--profile", "smoke", "--results", str(results), "--jobs", "2", "--only", "qmix"]
+    assert main(["bench", *args]) == 0
+    with (results / RUNS_FILE).open() as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 3 and {row["returncode"] for row in rows} == {"0"}
+    assert {row["end_step"] for row in rows} == {"1200"}
+    assert all(float(row["cpu_s"]) > 0 for row in rows)
+    summary = json.loads((results / SUMMARY_FILE).read_text())
+    assert summary["runs_complete"] == 3 and summary["total_wall_s"] > 0
+
+    capsys.readouterr()
+    assert main(["bench", *args]) == 0  # everything is complete: nothing runs
+    assert "3 complete, 0 to run" in capsys.readouterr().out
+    # A run whose evaluations reach the budget stays complete without its model (committed result sets keep
+    # only config.yml, progress.csv and evaluations.npz); one whose evaluations stop short is resumed.
+    plan = load_plan(results)
+    spec = plan.run("qmix/spread-3/seed0")
+    folder = find_run_folder(results / spec.root, spec.task)
+    (folder / "model.zip").unlink()
+    assert inspect_run(spec, results) == RunState("complete", folder, 1200)
+    evaluations = dict(np.load(folder / "evaluations.npz"))
+    np.savez(folder / "evaluations.npz", **{key: value[:-1] for key, value in evaluations.items()})
+    assert inspect_run(spec, results) == RunState("resume", folder, 1200)
+
+    assert main(["report", str(results), "--out", str(out)]) == 0
+    assert json.loads((results / REPORT_FILE).read_text())["runs_used"] == 2  # complete runs only
+    assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
+    text = out.read_text()
+    assert "**Table 1: QMIX**" in text and "## Steps to threshold" in text and "switch_threshold = 0.3" in text
+    for name in ("eval", "train_return", "prompt_ratio", "ablations"):
+        assert (out.parent / f"smoke_{name}.png").stat().st_size > 1000
+    data = json.loads((results / REPORT_FILE).read_text())
+    assert data["runs_used"] == 3 and data["methods"]["spread-3/iql/none"]["seeds"] == []
+    (wall,) = [row for row in data["wall_clock"] if (row["algo"], row["prompt"]) == ("qmix", "tree")]
+    assert wall["cpu_s_per_1k"][0] > 0 and wall["wall_overhead"] > 0 and wall["cpu_overhead"] > 0
+    tree = data["methods"]["spread-3/qmix/tree"]
+    assert tree["seeds"] == [0] and tree["prompt_ratio_curve"]["x"][-1] <= 1200
+
+    # The collaborative controller at every checkpoint, beside the utility policy (which matches the log).
+    assert collaborative.main(["--results", str(results)]) == 0
+    rows = json.loads((results / COLLABORATIVE_FILE).read_text())
+    assert list(rows) == ["qmix_tree/spread-3/seed0"]
+    tree_rows = rows["qmix_tree/spread-3/seed0"]
+    assert tree_rows["steps"] == [600, 1200] and tree_rows["episodes"] == 20
+    np.testing.assert_allclose(tree_rows["utility"], tree_rows["logged_utility"])
+    assert all(0 < ratio <= 1 for ratio in tree_rows["prompted_ratio"])
+    capsys.readouterr()
+    assert collaborative.main(["--results", str(results)]) == 0  # nothing new to evaluate
+    assert "qmix_tree" not in capsys.readouterr().out
+    assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
+    assert "## Collaborative controller" in out.read_text()
+    assert (out.parent / "smoke_collaborative.png").stat().st_size > 1000
+
+
+def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "docs" / "results.md"
+    assert main(["bench", "--profile", "smoke", "--results", str(results), "--jobs", "2", "--only", "drqn"]) == 0
+    plan = load_plan(results)
+    for run_id in ("drqn/spread-1/seed0", "drqn_tree/spread-1/seed0"):
+        spec = plan.run(run_id)
+        assert inspect_run(spec, results).action == "complete"
+    assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
+    text = out.read_text()
+    assert "**Table 3: DRQN**" in text and "| spread-1 | 1.2k |" in text and "DRQN+tree" in text
+    data = json.loads((results / REPORT_FILE).read_text())
+    assert data["methods"]["spread-1/drqn/tree"]["seeds"] == [0]
+    assert "spread-1" in data["random_policy"]
+    (row,) = [row for row in data["steps_to_threshold"] if row["algo"] == "drqn"]
+    assert row["task"] == "spread-1" and set(row["steps"]) == {"none", "tree"}
+    # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
+    assert collaborative.main(["--results", str(results)]) == 0
+    assert not (results / COLLABORATIVE_FILE).exists()
+
+
+# ---- backends ----------------------------------------------------------------------------------------------
+
+ONE_RUN = ["--profile", "smoke", "--only", "qmix/spread-3/seed0"]
+
+
+def _evaluations_of(results: Path) -> dict[str, dict[str, np.ndarray]]:
+    """:return: Each run's ``evaluations.npz``, by run id."""
+    plan = load_plan(results)
+    found = {}
+    for spec in plan.runs:
+        folder = find_run_folder(results / spec.root, spec.task)
+        if folder is not None:
+            found[spec.run_id] = dict(np.load(folder / "evaluations.npz"))
+    return found
+
+
+def _assert_same_evaluations(a: Path, b: Path) -> None:
+    first, second = _evaluations_of(a), _evaluations_of(b)
+    assert first and list(first) == list(second)
+    for run_id, arrays in first.items():
+        for key, value in arrays.items():
+            np.testing.assert_array_equal(value, second[run_id][key], err_msg=f"{run_id}: {key}")
+
+
+def _start_bench(results: Path, *args: str) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "marl", "bench", *ONE_RUN, "--results", str(results), *args]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_for_checkpoint(results: Path, process: subprocess.Popen[str], timeout: float = 120.0) -> Path:
+    """:return: The one run's folder, once it holds a checkpoint."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and process.poll() is None:
+        folders = list((results / "raw").glob("*/*/seed0/*/*/config.yml"))
+        if folders and latest_checkpoint(folders[0].parent) is not None:
+            return folders[0].parent
+        time.sleep(0.2)
+    raise AssertionError(f"no checkpoint appeared; bench output:\n{process.communicate()[0]}")
+
+
+def test_ray_backend_gives_the_evaluations_of_the_local_pool(tmp_path):
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    assert main(["bench", *ONE_RUN, "--results", str(local), "--budget", "600"]) == 0
+    assert main(["bench", *ONE_RUN, "--results", str(ray), "--budget", "600", "--backend", "ray", "--jobs", "1"]) == 0
+    _assert_same_evaluations(local, ray)
+    (row,) = read_run_rows(ray)
+    assert row["returncode"] == "0" and row["end_step"] == "600" and float(row["cpu_s"]) > 0
+    assert json.loads((ray / SUMMARY_FILE).read_text())["invocations"][0]["backend"] == "ray"
+
+
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.slow)])
+def test_ctrl_c_stops_a_run_at_a_checkpoint_and_the_next_invocation_resumes_it(tmp_path, backend):
+    results = tmp_path / "results"
+    process = _start_bench(results, "--budget", "2400", "--backend", backend)
+    _wait_for_checkpoint(results, process)
+    process.send_signal(signal.SIGINT)
+    output = process.communicate(timeout=180)[0]
+    assert process.returncode == INTERRUPTED, output
+    (row,) = read_run_rows(results)
+    assert row["returncode"] == str(INTERRUPTED) and 600 <= int(row["end_step"]) < 2400, output
+    assert main(["bench", *ONE_RUN, "--results", str(results), "--budget", "2400", "--backend", backend]) == 0
+    resumed = read_run_rows(results)[-1]
+    assert resumed["action"] == "resume" and resumed["start_step"] == row["end_step"] and resumed["end_step"] == "2400"
+
+
+def _train_commands(folder: Path) -> list[str]:
+    """:return: The ``marl train`` command lines in a run's ``train.log``, one per process."""
+    return [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
+
+
+def _ray_run_at_its_first_checkpoint(results: Path) -> tuple[subprocess.Popen[str], Path, int]:
+    """:return: ``marl bench --backend ray`` of one run, its run folder and the pid of its ``marl train``."""
+    process = _start_bench(results, "--budget", "2400", "--backend", "ray")
+    folder = _wait_for_checkpoint(results, process)
+    (command,) = _train_commands(folder)
+    return process, folder, int(command.split(" pid ")[1].split(":")[0])
+
+
+@pytest.mark.slow
+def test_a_ray_task_whose_run_is_killed_is_retried_and_resumes(tmp_path):
+    results = tmp_path / "results"
+    process, folder, pid = _ray_run_at_its_first_checkpoint(results)
+    os.kill(pid, signal.SIGKILL)
+    output = process.communicate(timeout=300)[0]
+    assert process.returncode == 0, output
+    commands = _train_commands(folder)
+    assert len(commands) == 2 and "--resume" in commands[1]
+    (row,) = read_run_rows(results)  # the killed process's task was retried; the retry's row
+    assert row["action"] == "resume" and int(row["start_step"]) >= 600 and row["end_step"] == "2400"
+
+
+@pytest.mark.slow
+def test_a_run_outlives_its_killed_ray_worker_and_the_retry_waits_for_it(tmp_path):
+    results = tmp_path / "results"
+    process, folder, pid = _ray_run_at_its_first_checkpoint(results)
+    worker = int(Path(f"/proc/{pid}/stat").read_text().split()[3])
+    os.kill(worker, signal.SIGKILL)  # the Ray worker that waits for marl train
+    output = process.communicate(timeout=300)[0]
+    assert process.returncode == 0, output
+    spec = load_plan(results).run("qmix/spread-3/seed0")
+    assert inspect_run(spec, results).action == "complete"
+    # Either marl train ran on to the end and the retry found the run complete, or it died with its worker and
+    # the retry resumed it; never two processes of one run at once.
+    commands = _train_commands(folder)
+    assert len(commands) == 1 or "--resume" in commands[1], commands
+
+
+@pytest.mark.slow
+def test_smoke_profile_gives_identical_evaluations_with_two_jobs_and_on_ray(tmp_path):
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    assert main(["bench", "--profile", "smoke", "--results", str(local), "--jobs", "2"]) == 0
+    assert main(["bench", "--profile", "smoke", "--results", str(ray), "--backend", "ray", "--jobs", "2"]) == 0
+    assert len(_evaluations_of(local)) == 7
+    _assert_same_evaluations(local, ray)
