@@ -372,7 +372,7 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
 @pytest.mark.parametrize(
     ("argv", "status", "needle"),
     [
-        ([], 2, "required: {train,eval,plot,bench,report}"),
+        ([], 2, "required: {train,eval,plot,bench,report,tune}"),
         (["train", "--algo", "dqn", "--env", "spread-3"], 2, "invalid choice: 'dqn'"),
         (["train", "--algo", "qmix", "--env", "spread-x"], 1, "spread-x"),
         (["train", "--algo", "qmix", "--env", "ant-3"], 1, "valid: spread-N"),
