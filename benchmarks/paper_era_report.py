@@ -27,7 +27,8 @@ from marl.run_folder import read_evaluations
 
 TABLE_STEPS = (5_000, 50_000, 300_000)
 DASH, TIMES = "\u2013", "\u00d7"  # as marl report writes them
-THRESHOLD_SHARE = 0.9  # as marl report: 90 % of the way from random to plain's final return
+THRESHOLD_SHARE = 0.9
+TODAY_BUDGET = 50_000  # the quick grid's runs  # as marl report: 90 % of the way from random to plain's final return
 RATIO_COLUMN = "prompt/ratio"
 
 
@@ -110,9 +111,12 @@ def _steps(value: int | None) -> str:
     return "not reached" if value is None else f"{value / 1000:g}k"
 
 
-def _ratio(numerator: int | None, denominator: int | None) -> str:
-    if numerator is None or denominator is None:
+def _ratio(numerator: int | None, denominator: int | None, budget: int) -> str:
+    """:return: ``numerator / denominator`` steps; ``> budget / denominator`` if the numerator never reached it."""
+    if denominator is None:
         return DASH
+    if numerator is None:
+        return f"> {budget / denominator:.2f}{TIMES} (never within {budget / 1000:g}k)"
     return f"{numerator / denominator:.2f}{TIMES}"
 
 
@@ -120,6 +124,7 @@ def section(results: Path, today: Path) -> str:
     """:return: The markdown of the section (a method whose runs are not all there says so)."""
     plan = json.loads((results / "plan.json").read_text())
     thresholds = today_thresholds(today)
+    budget = plan["profile"]["budget"]
     header = (
         "| task | algo | method | 5k | 50k | 300k | best (step) | steps to today's threshold | speed-up vs paper-era "
         "plain | vs today's plain | prompted-step ratio |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
@@ -128,7 +133,7 @@ def section(results: Path, today: Path) -> str:
     plain_steps: dict[tuple[str, str], int | None] = {}
     for (task, algo, label), run_ids in paper_era_methods(plan).items():
         try:
-            steps, curve = seed_curve(results, run_ids, plan["profile"]["budget"])
+            steps, curve = seed_curve(results, run_ids, budget)
         except FileNotFoundError:
             rows.append(f"| {task} | {algo.upper()} | {label} | runs not complete |||||||| ")
             continue
@@ -143,8 +148,8 @@ def section(results: Path, today: Path) -> str:
             f"| {task} | {algo.upper()} | {label} | "
             + " | ".join(f"{at[s]:.1f}" if s in at else DASH for s in TABLE_STEPS)
             + f" | {curve[best]:.1f} ({steps[best] / 1000:g}k) | {_steps(reached)} (threshold {threshold:.1f}) | "
-            f"{_ratio(plain_steps.get((task, algo)), reached) if label != 'plain' else DASH} | "
-            f"{_ratio(today_steps, reached)} | {DASH if ratio is None else f'{ratio:.2f}'} |"
+            f"{_ratio(plain_steps.get((task, algo)), reached, budget) if label != 'plain' else DASH} | "
+            f"{_ratio(today_steps, reached, TODAY_BUDGET)} | {DASH if ratio is None else f'{ratio:.2f}'} |"
         )
     seeds = sorted({run["seed"] for run in plan["runs"]})
     return (
