@@ -1,5 +1,6 @@
 """
-The ``marl`` command line, after rl-baselines3-zoo: ``marl train``, ``marl eval`` and ``marl plot``.
+The ``marl`` command line, after rl-baselines3-zoo: ``marl train``, ``marl eval`` and ``marl plot``; experiment
+grids with ``marl bench`` / ``marl report`` (``marl.bench``) and searches with ``marl tune`` (``marl.tuning``).
 
 ::
 
@@ -8,6 +9,8 @@ The ``marl`` command line, after rl-baselines3-zoo: ``marl train``, ``marl eval`
     marl train --resume logs/qmix_tree/spread-3_1
     marl eval logs/qmix_tree/spread-3_1 --episodes 100 --render episode.gif
     marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png
+    marl bench --profile quick --results results/quick --jobs 2
+    marl tune --algo qmix --env spread-3 --prompt tree --n-trials 20 -n 50000 -f tune/qmix_tree
 
 Hyperparameters come from ``zoo_configs/<algo>.yml``, shipped with the package (``sb3_ctx/zoo_configs``);
 ``--conf`` names another file. Bad input ends the command
@@ -96,7 +99,10 @@ EXAMPLES = """examples:
   marl train --algo iql --env spread-3 --prompt pool --params lr:0.001 batch_size:64 prompt_config.n_routes:16
   marl train --resume logs/qmix_tree/spread-3_1
   marl eval logs/qmix_tree/spread-3_1 --episodes 100 --render episode.gif
-  marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png"""
+  marl plot logs/qmix/spread-3_* logs/qmix_tree/spread-3_* -o curves.png
+  marl bench --profile quick --results results/quick --jobs 2
+  marl report results/quick --out docs/results.md
+  marl tune --algo qmix --env spread-3 --prompt tree --n-trials 20 -n 50000 -f tune/qmix_tree"""
 INTERRUPTED = 130  # 128 + SIGINT, the shell's convention
 #: What ``marl train`` trains: a multi-agent learner or a single-agent one of ``sb3_ctx``.
 Model = MultiAgentAlgorithm | BaseAlgorithm
