@@ -130,7 +130,7 @@ def section(results: Path, today: Path) -> str:
         "plain | vs today's plain | prompted-step ratio |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
-    plain_steps: dict[tuple[str, str], int | None] = {}
+    plain_steps: dict[tuple[str, str, str], int | None] = {}
     for (task, algo, label), run_ids in paper_era_methods(plan).items():
         try:
             steps, curve = seed_curve(results, run_ids, budget)
@@ -139,16 +139,19 @@ def section(results: Path, today: Path) -> str:
             continue
         threshold, today_steps = thresholds[task, algo]
         reached = first_reaching(steps, curve, threshold)
-        if label == "plain":
-            plain_steps[task, algo] = reached
+        variant = label.partition(", ")[2]  # a variant's prompted rows compare with the same variant's plain row
+        if label.startswith("plain"):
+            plain_steps[task, algo, variant] = reached
         at = {int(s): float(v) for s, v in zip(steps, curve)}
+        plain = plain_steps.get((task, algo, variant))
+        vs_plain = DASH if label.startswith("plain") else _ratio(plain, reached, budget)
         best = int(np.argmax(curve))
         ratio = prompted_ratio(results, run_ids)
         rows.append(
             f"| {task} | {algo.upper()} | {label} | "
             + " | ".join(f"{at[s]:.1f}" if s in at else DASH for s in TABLE_STEPS)
             + f" | {curve[best]:.1f} ({steps[best] / 1000:g}k) | {_steps(reached)} (threshold {threshold:.1f}) | "
-            f"{_ratio(plain_steps.get((task, algo)), reached, budget) if label != 'plain' else DASH} | "
+            f"{vs_plain} | "
             f"{_ratio(today_steps, reached, TODAY_BUDGET)} | {DASH if ratio is None else f'{ratio:.2f}'} |"
         )
     seeds = sorted({run["seed"] for run in plan["runs"]})
