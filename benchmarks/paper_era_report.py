@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from marl.bench.aggregate import threshold_return
 from marl.run_folder import read_evaluations
 
 TABLE_STEPS = (5_000, 50_000, 300_000)
@@ -55,6 +56,12 @@ def seed_curve(results: Path, run_ids: list[str], budget: int | None = None) -> 
     return steps, np.mean([c.results.mean(axis=1) for c in curves], axis=0)
 
 
+def seed_finals(results: Path, run_ids: list[str], budget: int) -> np.ndarray:
+    """:return: Each run's mean evaluation return at its last evaluation (the runs must be complete)."""
+    seed_curve(results, run_ids, budget)  # raises for incomplete runs
+    return np.array([read_evaluations(run_folder(results, run_id)).results[-1].mean() for run_id in run_ids])
+
+
 def prompted_ratio(results: Path, run_ids: list[str]) -> float | None:
     """:return: The mean over seeds of the mean logged prompted-step ratio over training (None if unlogged)."""
     ratios = []
@@ -72,19 +79,24 @@ def first_reaching(steps: np.ndarray, curve: np.ndarray, threshold: float) -> in
     return int(steps[reached[0]]) if len(reached) else None
 
 
-def today_thresholds(today: Path) -> dict[tuple[str, str], tuple[float, int | None]]:
-    """:return: ``(task, algo)`` to today's plain threshold and the step today's plain learner reaches it."""
+def today_thresholds(today: Path) -> dict[tuple[str, str], tuple[float | None, int | None, int]]:
+    """
+    :return: ``(task, algo)`` to today's plain threshold (``marl report``'s rule, :func:`threshold_return`:
+        ``None`` when the plain learner does not beat random by more than its seeds' spread), the step today's
+        plain learner reaches it and that grid's budget.
+    """
     plan = json.loads((today / "plan.json").read_text())
+    budget = plan["profile"]["budget"]
     random = json.loads((today / "random_policy.json").read_text())
     out = {}
     for key, run_ids in plan["methods"].items():
         task, algo, prompt = key.split("/")
         if prompt != "none" or task not in random:
             continue
-        steps, curve = seed_curve(today, run_ids)
-        random_return = float(random[task]["mean"])
-        threshold = random_return + THRESHOLD_SHARE * (float(curve[-1]) - random_return)
-        out[task, algo] = (threshold, first_reaching(steps, curve, threshold))
+        finals = seed_finals(today, run_ids, budget)
+        steps, curve = seed_curve(today, run_ids, budget)
+        threshold = threshold_return(float(random[task]["mean"]), float(finals.mean()), float(finals.std()))
+        out[task, algo] = (threshold, None if threshold is None else first_reaching(steps, curve, threshold), budget)
     return out
 
 
@@ -123,42 +135,56 @@ def _ratio(numerator: int | None, denominator: int | None, budget: int) -> str:
 def section(results: Path, today: Path) -> str:
     """:return: The markdown of the section (a method whose runs are not all there says so)."""
     plan = json.loads((results / "plan.json").read_text())
+    profile = plan["profile"]
+    budget = profile["budget"]
     thresholds = today_thresholds(today)
-    budget = plan["profile"]["budget"]
+    curves: dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray] | None] = {}
+    for key, run_ids in paper_era_methods(plan).items():
+        try:
+            curves[key] = seed_curve(results, run_ids, budget)
+        except FileNotFoundError:
+            curves[key] = None
     header = (
         "| task | algo | method | 5k | 50k | 300k | best (step) | steps to today's threshold | speed-up vs paper-era "
         "plain | vs today's plain | prompted-step ratio |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
-    plain_steps: dict[tuple[str, str, str], int | None] = {}
-    for (task, algo, label), run_ids in paper_era_methods(plan).items():
-        try:
-            steps, curve = seed_curve(results, run_ids, budget)
-        except FileNotFoundError:
+    for (task, algo, label), curve_of in curves.items():
+        if curve_of is None:
             rows.append(f"| {task} | {algo.upper()} | {label} | runs not complete |||||||| ")
             continue
-        threshold, today_steps = thresholds[task, algo]
-        reached = first_reaching(steps, curve, threshold)
-        variant = label.partition(", ")[2]  # a variant's prompted rows compare with the same variant's plain row
-        if label.startswith("plain"):
-            plain_steps[task, algo, variant] = reached
-        at = {int(s): float(v) for s, v in zip(steps, curve)}
-        plain = plain_steps.get((task, algo, variant))
-        vs_plain = DASH if label.startswith("plain") else _ratio(plain, reached, budget)
+        if (task, algo) not in thresholds:
+            raise ValueError(f"{today} has no plain {algo} runs on {task}, whose threshold this section uses")
+        threshold, today_steps, today_budget = thresholds[task, algo]
+        steps, curve = curve_of
         best = int(np.argmax(curve))
-        ratio = prompted_ratio(results, run_ids)
-        rows.append(
-            f"| {task} | {algo.upper()} | {label} | "
-            + " | ".join(f"{at[s]:.1f}" if s in at else DASH for s in TABLE_STEPS)
-            + f" | {curve[best]:.1f} ({steps[best] / 1000:g}k) | {_steps(reached)} (threshold {threshold:.1f}) | "
-            f"{vs_plain} | "
-            f"{_ratio(today_steps, reached, TODAY_BUDGET)} | {DASH if ratio is None else f'{ratio:.2f}'} |"
-        )
+        at = {int(s): float(v) for s, v in zip(steps, curve)}
+        cells = [f"{at[s]:.1f}" if s in at else DASH for s in TABLE_STEPS]
+        cells.append(f"{curve[best]:.1f} ({steps[best] / 1000:g}k)")
+        if threshold is None:
+            cells += ["no threshold (today's plain learner is not clearly above random)", DASH, DASH]
+        else:
+            reached = first_reaching(steps, curve, threshold)
+            cells.append(f"{_steps(reached)} (threshold {threshold:.1f})")
+            # A variant's prompted rows compare with the same variant's plain row (its runs must be complete).
+            variant = label.partition(", ")[2]
+            plain = curves.get((task, algo, "plain" + (f", {variant}" if variant else "")))
+            if label.startswith("plain") or plain is None:
+                cells.append(DASH)
+            else:
+                cells.append(_ratio(first_reaching(*plain, threshold), reached, budget))
+            cells.append(_ratio(today_steps, reached, today_budget))
+        ratio = prompted_ratio(results, run_ids=paper_era_methods(plan)[task, algo, label])
+        cells.append(DASH if ratio is None else f"{ratio:.2f}")
+        rows.append(f"| {task} | {algo.upper()} | {label} | " + " | ".join(cells) + " |")
     seeds = sorted({run["seed"] for run in plan["runs"]})
     return (
-        f"Seed-mean greedy evaluation return (seeds {', '.join(map(str, seeds))}; 20 episodes every 5k steps) of the "
-        f"`paper-era` grid; the threshold is today's plain learner's (the `quick` grid's: 90 % of the way from "
-        f"random to its final return at 50k).\n\n" + header + "\n".join(rows) + "\n"
+        f"Seed-mean greedy evaluation return (seeds {', '.join(map(str, seeds))}; {profile['eval_episodes']} episodes "
+        f"every {profile['eval_freq'] / 1000:g}k steps) of the `{profile['name']}` grid; the threshold is today's "
+        f"plain learner's (the `{today.name}` grid's: 90 % of the way from random to its final return).\n\n"
+        + header
+        + "\n".join(rows)
+        + "\n"
     )
 
 
