@@ -472,6 +472,11 @@ def resume_run(args: argparse.Namespace) -> int:
     model: Model
     training_state: dict[str, Any] | None = None
     if checkpoint.training_state is not None:
+        if args.device is not None and args.device != config.device:
+            raise ValueError(
+                f"--device {args.device}: an exact resume continues on the run's device ({config.device}); drop "
+                "--device, or delete the training state in checkpoints/ to resume approximately on another device"
+            )
         single_agent = config.algo in SINGLE_AGENT_ALGOS
         model_class = single_agent_class(config.algo, config.prompt) if single_agent else ALGOS[config.algo]
         model, training_state = model_class.load_training_state(checkpoint.training_state, checkpoint.replay_buffer)

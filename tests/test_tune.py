@@ -101,6 +101,10 @@ def test_tune_errors_name_what_is_wrong(tmp_path, capsys):
     assert "sprad-3" in capsys.readouterr().err
     assert main([*TUNE[:-4], "--eval-freq", "1000", "--n-trials", "1", "-f", str(tmp_path)]) == 1
     assert "--eval-freq 1000 > -n 600" in capsys.readouterr().err
+    assert main([*TUNE, "--n-trials", "1", "-f", str(tmp_path), "--backend", "ray", "--ray-address", "auto"]) == 1
+    assert "--backend ray on a cluster needs --storage" in capsys.readouterr().err
+    assert main([*TUNE, "--n-trials", "1", "-f", str(tmp_path), "--ray-address", "auto"]) == 1
+    assert "--ray-address needs --backend ray" in capsys.readouterr().err
     assert not Path(tmp_path / BEST_FILE).exists()
 
 

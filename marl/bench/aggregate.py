@@ -20,6 +20,7 @@ from marl.bench.run_state import find_run_folder, is_complete
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.plotting import RunCurve, aggregate
 from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, read_progress, read_run_config
+from sb3_ctx.common.files import write_atomically
 from sb3_ctx.envs.demo import random_task_returns
 
 RANDOM_FILE = "random_policy.json"
@@ -137,7 +138,8 @@ def random_baselines(results: Path, tasks: Sequence[str], episodes: int) -> dict
             cache[task]["seed"] = EVAL_SEED_OFFSET
             changed = True
     if changed:
-        path.write_text(json.dumps(cache, indent=1) + "\n")
+        text = json.dumps(cache, indent=1) + "\n"
+        write_atomically(path, lambda handle: handle.write(text.encode()))
     return {task: cache[task] for task in tasks}
 
 

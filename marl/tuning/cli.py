@@ -74,9 +74,12 @@ def tune_command(args: argparse.Namespace) -> int:
         import optuna  # noqa: F401  (an optional dependency)
     except ImportError as error:
         raise ValueError("marl tune needs Optuna: pip install 'sb3-ctx[ray]'") from error
+    from optuna.trial import TrialState
+
     from marl.bench.backends import run_tasks
     from marl.cli import PROMPTS, default_conf_path, run_hyperparameters
     from marl.tuning.study import (
+        BEST_FILE,
         TrialBatch,
         TuneSettings,
         finished_trials,
@@ -105,6 +108,10 @@ def tune_command(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         conf=str(conf),
     )
+    if args.ray_address is not None and args.backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+    if args.ray_address is not None and args.storage is None:
+        raise ValueError("--backend ray on a cluster needs --storage: a database URL every node reaches")
     folder = Path(args.log_folder)
     folder.mkdir(parents=True, exist_ok=True)
     url = storage_url(folder, args.storage)
@@ -117,10 +124,14 @@ def tune_command(args: argparse.Namespace) -> int:
         for i, share in enumerate(shares)
     ]
     print(f"marl tune: {done} of {args.n_trials} trials finished; {sum(shares)} to run on {len(shares)} worker(s)")
-    for _ in run_tasks(run_trials, batches, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address):
-        pass
-    study = open_study(settings, url)
-    path = write_best_entry(study, settings, folder)
+    try:
+        for _ in run_tasks(run_trials, batches, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address):
+            pass
+    finally:  # a failed or interrupted search still leaves the best of what finished
+        study = open_study(settings, url)
+        if any(trial.state == TrialState.COMPLETE for trial in study.get_trials(deepcopy=False)):
+            write_best_entry(study, settings, folder)
+    path = folder / BEST_FILE
     best = study.best_trial
     print(f"marl tune: best trial {best.number} of {finished_trials(study)}: {best.value:.3f}; wrote {path}")
     return 0

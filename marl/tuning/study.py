@@ -38,7 +38,7 @@ STUDY_NAME = "marl-tune"
 STUDY_FILE = "study.db"
 BEST_FILE = "best.yml"
 TRIALS_DIR = "trials"
-#: Trials that finished, the ones ``--n-trials`` counts (an interrupted trial stays RUNNING and is not counted).
+#: Trials that finished, the ones ``--n-trials`` counts; FAIL (an exception, Ctrl-C) and RUNNING (a killed worker) not.
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 #: The median pruner compares trials only after this many finished ones, and only after a third of the budget.
 PRUNER_STARTUP_TRIALS = 5

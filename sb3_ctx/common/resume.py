@@ -152,6 +152,8 @@ def load_training_state(path: str | os.PathLike[str]) -> dict[str, Any]:
             state = pickle.load(file)
     except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError) as error:
         raise ValueError(f"{path} is not a training state: {error}") from error
+    except RuntimeError as error:  # e.g. tensors saved on a CUDA device this machine does not have
+        raise ValueError(f"{path} cannot be loaded on this machine: {' '.join(str(error).split())[:300]}") from error
     if not isinstance(state, dict) or state.get("version") != TRAINING_STATE_VERSION:
         found = state.get("version") if isinstance(state, dict) else type(state).__name__
         raise ValueError(f"{path} has training state version {found}, expected {TRAINING_STATE_VERSION}")
