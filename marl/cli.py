@@ -549,17 +549,7 @@ def run_training(
         save_freq = _calls(config.save_freq, model.n_envs)
         checkpoints = RunCheckpointCallback(folder, save_freq, verbose=args.verbose, resumed_rng=resumed_rng)
         callbacks.append(checkpoints)
-    evaluation: MultiAgentEvalCallback | EvalCallback | None = None
-    if config.eval_freq > 0 and config.algo in SINGLE_AGENT_ALGOS:
-        evaluation = single_agent_eval_callback(config, folder, verbose=min(args.verbose, 1))
-    elif config.eval_freq > 0:
-        evaluation = MultiAgentEvalCallback(
-            n_eval_episodes=config.eval_episodes,
-            eval_freq=_calls(config.eval_freq, model.n_envs),
-            log_path=str(folder),
-            best_model_save_path=str(folder),
-            verbose=min(args.verbose, 1),
-        )
+    evaluation = make_eval_callback(config, model, folder, verbose=min(args.verbose, 1))
     if evaluation is not None:
         evaluation_state = None if training_state is None else training_state.get("callbacks", {}).get("evaluation")
         if evaluation_state is not None:
@@ -606,6 +596,39 @@ def run_training(
         summary += f"; last eval {last.mean():.2f} ± {last.std():.2f}, best {evaluation.best_mean_reward:.2f}"
     print(f"{summary}; saved {folder / FINAL_MODEL_FILE}")
     return 0
+
+
+def make_eval_callback(
+    config: RunConfig,
+    model: Model,
+    folder: Path,
+    verbose: int,
+    callback_after_eval: BaseCallback | None = None,
+    save_best: bool = True,
+) -> MultiAgentEvalCallback | EvalCallback | None:
+    """
+    The run's periodic greedy evaluation (every ``config.eval_freq`` env steps), writing ``evaluations.npz``.
+
+    :param config: The run's settings.
+    :param model: The model (its ``n_envs`` turns env steps into callback calls).
+    :param folder: The run folder.
+    :param verbose: 1 prints every evaluation.
+    :param callback_after_eval: Run after every evaluation (it may stop training).
+    :param save_best: Also keep the best model as ``best_model.zip``.
+    :return: The callback, or ``None`` when the run does not evaluate.
+    """
+    if config.eval_freq == 0:
+        return None
+    if config.algo in SINGLE_AGENT_ALGOS:
+        return single_agent_eval_callback(config, folder, verbose, callback_after_eval, save_best)
+    return MultiAgentEvalCallback(
+        n_eval_episodes=config.eval_episodes,
+        eval_freq=_calls(config.eval_freq, model.n_envs),
+        log_path=str(folder),
+        best_model_save_path=str(folder) if save_best else None,
+        callback_after_eval=callback_after_eval,
+        verbose=verbose,
+    )
 
 
 def _restore_evaluations(evaluation: MultiAgentEvalCallback | EvalCallback, folder: Path) -> None:

@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -95,16 +95,27 @@ class SeededEvalCallback(EvalCallback):
         return super()._on_step()
 
 
-def single_agent_eval_callback(config: RunConfig, folder: Path, verbose: int) -> SeededEvalCallback:
-    """:return: The run's periodic greedy evaluation, writing ``evaluations.npz`` and ``best_model.zip``."""
+def single_agent_eval_callback(
+    config: RunConfig,
+    folder: Path,
+    verbose: int,
+    callback_after_eval: BaseCallback | None = None,
+    save_best: bool = True,
+) -> SeededEvalCallback:
+    """
+    :param callback_after_eval: Run after every evaluation (it may stop training).
+    :param save_best: Also keep the best model as ``best_model.zip``.
+    :return: The run's periodic greedy evaluation, writing ``evaluations.npz``.
+    """
     return SeededEvalCallback(
         config.env,
         seed=config.seed + EVAL_SEED_OFFSET,
         n_eval_episodes=config.eval_episodes,
         eval_freq=config.eval_freq,
         log_path=str(folder),
-        best_model_save_path=str(folder),
+        best_model_save_path=str(folder) if save_best else None,
         deterministic=True,
+        callback_after_eval=callback_after_eval,
         verbose=verbose,
     )
 

@@ -20,8 +20,7 @@ import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from marl.callbacks import EVAL_SEED_OFFSET, MultiAgentEvalCallback
-from marl.cli import make_model, run_hyperparameters
+from marl.cli import make_eval_callback, make_model, run_hyperparameters
 from marl.run_folder import (
     PROMPT_NONE,
     EpisodeCountCallback,
@@ -30,7 +29,7 @@ from marl.run_folder import (
     create_run_folder,
     write_run_config,
 )
-from marl.single_agent import SINGLE_AGENT_ALGOS, SeededEvalCallback
+from marl.single_agent import SINGLE_AGENT_ALGOS
 from marl.tuning.spaces import nest_params, suggest
 from sb3_ctx.common.files import write_atomically
 
@@ -175,25 +174,7 @@ def train_trial(trial: optuna.Trial, settings: TuneSettings, folder: Path) -> fl
     model = make_model(config)
     model.set_logger(configure_run_logger(run_folder, stdout=False, append=False))
     reporter = TrialReporter(trial)
-    if settings.single_agent:
-        evaluation: BaseCallback = SeededEvalCallback(
-            config.env,
-            seed=config.seed + EVAL_SEED_OFFSET,
-            n_eval_episodes=config.eval_episodes,
-            eval_freq=config.eval_freq,
-            log_path=str(run_folder),
-            deterministic=True,
-            callback_after_eval=reporter,
-            verbose=0,
-        )
-    else:
-        evaluation = MultiAgentEvalCallback(
-            n_eval_episodes=config.eval_episodes,
-            eval_freq=max(config.eval_freq // model.n_envs, 1),
-            log_path=str(run_folder),
-            callback_after_eval=reporter,
-            verbose=0,
-        )
+    evaluation = make_eval_callback(config, model, run_folder, verbose=0, callback_after_eval=reporter, save_best=False)
     try:
         model.learn(config.n_timesteps, callback=[EpisodeCountCallback(), evaluation])
     finally:
