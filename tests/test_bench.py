@@ -22,7 +22,7 @@ from marl.bench.plan import load_plan
 from marl.bench.records import RUNS_FILE, SUMMARY_FILE, read_run_rows
 from marl.bench.report import REPORT_FILE
 from marl.bench.run_state import RunState, find_run_folder, inspect_run
-from marl.bench.runner import INTERRUPTED, LOG_FILE
+from marl.bench.runner import INTERRUPTED, LOG_FILE, wait_with_usage
 from marl.cli import main
 from marl.run_folder import latest_checkpoint
 
@@ -40,7 +40,7 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
         rows = list(csv.DictReader(file))
     assert len(rows) == 3 and {row["returncode"] for row in rows} == {"0"}
     assert {row["end_step"] for row in rows} == {"1200"}
-    assert all(float(row["cpu_s"]) > 0 for row in rows)
+    assert all(float(row["cpu_s"]) > 0 and float(row["peak_rss_mb"]) > 100 for row in rows)
     summary = json.loads((results / SUMMARY_FILE).read_text())
     assert summary["runs_complete"] == 3 and summary["total_wall_s"] > 0
 
@@ -86,6 +86,22 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
     assert "## Collaborative controller" in out.read_text()
     assert (out.parent / "smoke_collaborative.png").stat().st_size > 1000
+
+
+def test_each_process_gets_its_own_peak_memory_and_cpu_time():
+    # One after the other from one parent (this test process, a few hundred MB), as a worker runs its runs: each
+    # gets its own peak, not the parent's or the previous child's (ru_maxrss and RUSAGE_CHILDREN would mix them).
+    big = subprocess.Popen([sys.executable, "-c", "import time; b = bytearray(400 * 2**20); time.sleep(1.5)"])
+    big_usage = wait_with_usage(big)
+    small = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(1.5)"])
+    small_usage = wait_with_usage(small)
+    assert big.returncode == small.returncode == 0
+    assert big_usage.peak_rss_mb > 400 > 50 > small_usage.peak_rss_mb > 1
+    assert big_usage.cpu_s > small_usage.cpu_s > 0
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    assert wait_with_usage(sleeper, timeout=0.2) is None and sleeper.returncode is None
+    sleeper.kill()
+    assert wait_with_usage(sleeper) is not None and sleeper.returncode == -signal.SIGKILL
 
 
 def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):

@@ -1,6 +1,6 @@
 """
 What a results folder records about its runs' processes: ``runs.csv`` (one row per ``marl train`` process:
-wall-clock, CPU time, steps trained, exit status) and ``summary.json`` (the grid's wall-clock over all
+wall-clock, CPU time, peak memory, steps trained, exit status) and ``summary.json`` (the grid's wall-clock over all
 invocations of ``marl bench``).
 """
 
@@ -30,6 +30,7 @@ RUNS_COLUMNS = (
     "returncode",
     "wall_s",
     "cpu_s",
+    "peak_rss_mb",
     "started_at",
     "jobs",
 )
@@ -48,6 +49,7 @@ class Attempt:
     :param returncode: Exit status (130: interrupted).
     :param wall_s: Wall-clock seconds of the process.
     :param cpu_s: CPU seconds (user + system) of the process, which other load on the machine does not inflate.
+    :param peak_rss_mb: The process's peak resident memory, MiB.
     """
 
     spec: RunSpec
@@ -58,6 +60,7 @@ class Attempt:
     returncode: int | None = None
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    peak_rss_mb: float = 0.0
 
     def row(self, jobs: int) -> dict[str, Any]:
         """:return: Its ``runs.csv`` row."""
@@ -74,6 +77,7 @@ class Attempt:
             "returncode": self.returncode,
             "wall_s": f"{self.wall_s:.2f}",
             "cpu_s": f"{self.cpu_s:.2f}",
+            "peak_rss_mb": f"{self.peak_rss_mb:.0f}",
             "started_at": self.started_at,
             "jobs": jobs,
         }

@@ -9,13 +9,13 @@ from __future__ import annotations
 import fcntl
 import functools
 import os
-import resource
 import shutil
 import signal
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import marl
@@ -33,6 +33,8 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 INTERRUPTED = 130  # 128 + SIGINT, the shell's (and marl train's) convention
 STOP_GRACE_S = 120.0  # time an interrupted run gets to save its checkpoint
 STATUS: dict[int | None, str] = {0: "done", INTERRUPTED: "interrupted"}
+#: Seconds between reads of a running process's memory high-water mark.
+MEMORY_POLL_S = 1.0
 
 
 class RunKilled(RuntimeError):
@@ -79,7 +81,7 @@ def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> At
         attempt = Attempt(spec, state.action, state.steps, now())
         steps = f" from step {state.steps}" if state.steps else ""
         print(f"start: {spec.run_id} ({state.action}{steps})", flush=True)
-        cpu_before, start = _children_cpu_s(), time.perf_counter()
+        start = time.perf_counter()
         # Its own session: a Ctrl-C in the terminal reaches the driver only, which stops each run once.
         process = subprocess.Popen(
             command,
@@ -92,16 +94,16 @@ def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> At
         log.write(f"# {attempt.started_at} pid {process.pid}: {' '.join(command)}\n".encode())
         log.flush()
         try:
-            attempt.returncode = process.wait()
+            usage = wait_with_usage(process)
         except KeyboardInterrupt:
             process.send_signal(signal.SIGINT)
-            try:
-                attempt.returncode = process.wait(timeout=STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
+            usage = wait_with_usage(process, timeout=STOP_GRACE_S)
+            if usage is None:
                 process.kill()
-                attempt.returncode = process.wait()
-    # One process at a time per worker: the children's CPU time grew by exactly this one's.
-    attempt.wall_s, attempt.cpu_s = time.perf_counter() - start, _children_cpu_s() - cpu_before
+                usage = wait_with_usage(process)
+    assert usage is not None and process.returncode is not None  # waited without a timeout
+    attempt.returncode = process.returncode
+    attempt.wall_s, attempt.cpu_s, attempt.peak_rss_mb = time.perf_counter() - start, usage.cpu_s, usage.peak_rss_mb
     attempt.end_step = steps_done(spec, results)
     if raise_if_killed and attempt.returncode < 0 and attempt.returncode != -signal.SIGINT:
         raise RunKilled(f"{spec.run_id}: marl train was killed by signal {-attempt.returncode}")
@@ -153,6 +155,51 @@ def run_grid(
     return finished
 
 
-def _children_cpu_s() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+@dataclass
+class ProcessUsage:
+    """
+    What one finished process used.
+
+    :param cpu_s: Its CPU seconds, user + system (its own, from ``os.wait4``).
+    :param peak_rss_mb: Its peak resident memory in MiB: the kernel's high-water mark of its own address space
+        (``VmHWM``), read every :data:`MEMORY_POLL_S` while it runs.
+    """
+
+    cpu_s: float
+    peak_rss_mb: float
+
+
+def wait_with_usage(process: subprocess.Popen, timeout: float | None = None) -> ProcessUsage | None:
+    """
+    Wait for ``process`` to end, reading its memory high-water mark while it runs, and reap it with ``os.wait4``.
+
+    ``ru_maxrss`` alone would not do: a spawned child's counts the parent's memory at the fork (and
+    ``RUSAGE_CHILDREN`` every child this worker ever waited for); ``VmHWM`` is the new program's own.
+
+    :param process: A started process, not yet waited for.
+    :param timeout: Seconds to wait at most; ``None``: until it ends.
+    :return: Its usage (``process.returncode`` is then set), ``None`` if it was still running after ``timeout``.
+    """
+    deadline = None if timeout is None else time.monotonic() + timeout
+    peak_kb = 0
+    while True:
+        peak_kb = max(peak_kb, _memory_high_water_kb(process.pid))
+        pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+        if pid == process.pid:
+            process.returncode = os.waitstatus_to_exitcode(status)
+            return ProcessUsage(usage.ru_utime + usage.ru_stime, peak_kb / 1024)
+        if deadline is not None and time.monotonic() >= deadline:
+            return None
+        time.sleep(MEMORY_POLL_S if deadline is None else min(MEMORY_POLL_S, max(deadline - time.monotonic(), 0)))
+
+
+def _memory_high_water_kb(pid: int) -> int:
+    """:return: ``VmHWM`` of a running process in kB, 0 when it cannot be read (it has ended, or no ``/proc``)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0

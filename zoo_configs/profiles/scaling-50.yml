@@ -1,0 +1,20 @@
+# The `scaling` profile's 50-agent point (issue 12, paper Fig. 5a): plain and prompted QMIX on spread-50 at 500k
+# env steps (the issue's floor for N = 50), vector backend, 8 envs, one update per 8 episodes. One run costs
+# about 36 CPU-minutes plain and 73 with the tree (4.3 and 8.8 CPU s per 1k steps, README "Performance"), and its
+# full replay (5,000 episodes) holds 7.8 GB of observations and 7.8 GB of states: run one at a time on 24 GB.
+#   marl bench --profile scaling-50 --results results/scaling-50 --jobs 1
+#   marl report results/scaling-50 --out docs/scaling-50.md
+name: scaling-50
+budget: 500000
+seeds: [0, 1, 2]
+algos: [qmix]
+prompts: [none, tree]
+tasks: [spread-50]
+eval_freq: 20000
+eval_episodes: 20
+save_freq: 250000
+report_steps: [50000, 100000, 250000, 500000]
+random_episodes: 200
+params:
+  n_envs: 8
+  env_backend: vector

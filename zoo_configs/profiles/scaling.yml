@@ -1,0 +1,20 @@
+# The `scaling` profile (issue 12, paper Fig. 5a): plain and prompted QMIX on spread-N at the paper's budget of
+# 1M env steps, on the vector backend with 8 envs (one update per 8 episodes: 1M steps are 5,000 updates, the
+# learning of 125k steps at n_envs 1). spread-50 (the paper's 50 agents) costs about 10x spread-20 per step and
+# its replay needs 15.6 GB; it is its own profile, `scaling-50`, at 500k steps.
+#   marl bench --profile scaling --results results/scaling-1m --jobs 2
+#   marl report results/scaling-1m --out docs/scaling.md
+name: scaling
+budget: 1000000
+seeds: [0, 1, 2]
+algos: [qmix]
+prompts: [none, tree]         # tree: the paper's preset (the prompting issue kept `paper` as the default)
+tasks: [spread-3, spread-5, spread-10, spread-20]
+eval_freq: 20000              # 50 greedy evaluations per run
+eval_episodes: 20
+save_freq: 250000             # the replay of spread-20 is 2.5 GB: four checkpoints per run
+report_steps: [50000, 100000, 250000, 500000, 1000000]
+random_episodes: 200
+params:
+  n_envs: 8
+  env_backend: vector
