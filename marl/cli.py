@@ -69,6 +69,8 @@ from marl.single_agent import (
     record_single_agent_episode,
     single_agent_class,
     single_agent_eval_callback,
+    single_agent_keywords,
+    split_env_settings,
 )
 from marl.tuning.cli import add_tune_parser
 from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
@@ -354,8 +356,7 @@ def run_hyperparameters(
     """
     if algo in SINGLE_AGENT_ALGOS:
         check_single_agent_env(algo, env)
-        # The prompted class takes every argument of the plain one, plus prompt_config.
-        algorithm: Callable[..., Any] = SINGLE_AGENT_ALGOS[algo][1]
+        algorithm: Callable[..., Any] = single_agent_keywords(algo)
     else:
         parse_task_id(env)
         algorithm = constructor_keywords(ALGOS[algo])
@@ -363,7 +364,9 @@ def run_hyperparameters(
     owned = sorted(set(hyperparameters) & set(FLAG_OWNED))
     if owned:
         raise ValueError(f"{owned} must be set by {', '.join(FLAG_OWNED[k] for k in owned)}, not in {conf} or --params")
-    if algo in ALGOS:
+    if algo in SINGLE_AGENT_ALGOS:
+        split_env_settings(env, hyperparameters)  # validate now, before the run folder is made
+    else:
         # Every multi-agent run records its backend, so that a config.yml without one is an older run's (mpe2).
         backend = hyperparameters.setdefault("env_backend", DEFAULT_ENV_BACKEND)
         if not isinstance(backend, str) or backend not in ENV_BACKENDS:
@@ -385,8 +388,6 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     """
     if args.algo is None or args.env is None:
         raise ValueError("marl train needs --algo and --env (or --resume FOLDER)")
-    if args.algo in SINGLE_AGENT_ALGOS and args.n_envs is not None:
-        raise ValueError(f"--n-envs is for the multi-agent algorithms; {args.algo} steps one env")
     conf = Path(args.conf) if args.conf is not None else default_conf_path(args.algo)
     params = parse_params(args.params or [])
     prompt = args.prompt or PROMPT_NONE
@@ -620,7 +621,8 @@ def make_eval_callback(
     if config.eval_freq == 0:
         return None
     if config.algo in SINGLE_AGENT_ALGOS:
-        return single_agent_eval_callback(config, folder, verbose, callback_after_eval, save_best)
+        eval_freq = _calls(config.eval_freq, model.n_envs)
+        return single_agent_eval_callback(config, folder, verbose, eval_freq, callback_after_eval, save_best)
     return MultiAgentEvalCallback(
         n_eval_episodes=config.eval_episodes,
         eval_freq=_calls(config.eval_freq, model.n_envs),

@@ -4,11 +4,18 @@ paper's single-agent comparison runs into the same run folders as the multi-agen
 ``progress.csv``, ``evaluations.npz``, ``model.zip``, ``checkpoints/``).
 
 They are SB3 algorithms: evaluation is SB3's ``EvalCallback`` and ``evaluate_policy`` on a gymnasium env,
-the checkpoints SB3's own ``save`` and ``save_replay_buffer``.
+the checkpoints SB3's own ``save`` and ``save_replay_buffer``. Two run settings beside the constructor's
+arguments pick the training envs: ``n_envs`` (``--n-envs``) and ``env_backend`` (:data:`SINGLE_AGENT_BACKENDS`):
+gymnasium envs in SB3's ``DummyVecEnv`` (the default, as before the option existed), or the task batch of
+:func:`~sb3_ctx.envs.vector.make_vec_task` as an SB3 ``VecEnv`` (:class:`~sb3_ctx.envs.vector.SingleAgentVecEnv`),
+which plays the same episodes. Evaluation and rendering always use the gymnasium env.
 """
 
 from __future__ import annotations
 
+import inspect
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,17 +25,26 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.run_folder import PROMPT_NONE, RunConfig
+from sb3_ctx.common.zoo_config import valid_hyperparameters
 from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN, PromptedDRQN
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS
+from sb3_ctx.envs.vector import SingleAgentVecEnv
 
 #: Single-agent algorithm name to its plain and its prompted class.
 SINGLE_AGENT_ALGOS: dict[str, tuple[type[DRQN], type[PromptedDRQN]]] = {"drqn": (DRQN, PromptedDRQN)}
 #: The gymnasium ids ``sb3_ctx`` registers, on which the single-agent learners are trained.
 SINGLE_AGENT_ENVS: tuple[str, ...] = (*SINGLE_AGENT_TASKS, CARTPOLE_NO_VEL_ID)
+#: How a single-agent run steps its training envs: gymnasium envs in ``DummyVecEnv``, or a task batch
+#: (``make_vec_task``'s numpy backend, or its loop over mpe2 envs) as one ``VecEnv`` (the suite's tasks only).
+SINGLE_AGENT_BACKENDS: tuple[str, ...] = ("gymnasium", "vector", "mpe2")
+#: The backend of a run whose config names none (every run made before the option existed).
+DEFAULT_SINGLE_AGENT_BACKEND = "gymnasium"
+#: Run settings of a single-agent run that are not constructor arguments: they build its training env.
+ENV_SETTINGS = ("env_backend", "n_envs")
 
 
 def single_agent_class(algo: str, prompt: str) -> type[DRQN]:
@@ -49,11 +65,68 @@ def check_single_agent_env(algo: str, env_id: str) -> None:
         )
 
 
+def single_agent_keywords(algo: str) -> Callable[..., None]:
+    """
+    :param algo: A key of :data:`SINGLE_AGENT_ALGOS`.
+    :return: A stand-in whose keyword arguments are what a zoo entry may set for ``algo``: the prompted class's
+        constructor arguments (a superset of the plain one's) and :data:`ENV_SETTINGS`.
+    """
+    names = [*valid_hyperparameters(SINGLE_AGENT_ALGOS[algo][1]), *ENV_SETTINGS]
+
+    def keywords(**kwargs: Any) -> None:
+        """Accepts the run's hyperparameters."""
+
+    keywords.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY) for name in names]
+    )
+    return keywords
+
+
+def split_env_settings(env_id: str, hyperparameters: dict[str, Any]) -> tuple[str, int, dict[str, Any]]:
+    """
+    Validate a single-agent run's env settings and separate them from the constructor's arguments.
+
+    :param env_id: The run's gymnasium id.
+    :param hyperparameters: The run's hyperparameters (maybe with ``env_backend`` and ``n_envs``).
+    :return: The backend, the number of envs and the constructor's arguments.
+    :raises ValueError: An unknown backend, ``n_envs < 1``, or a task batch for an env that is not one of the
+        suite's single-agent tasks; the message names the valid values.
+    """
+    kwargs = dict(hyperparameters)
+    backend = kwargs.pop("env_backend", DEFAULT_SINGLE_AGENT_BACKEND)
+    n_envs = kwargs.pop("n_envs", 1)
+    if not isinstance(backend, str) or backend not in SINGLE_AGENT_BACKENDS:
+        raise ValueError(f"env_backend must be one of {list(SINGLE_AGENT_BACKENDS)}, got {backend!r}")
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    if backend != DEFAULT_SINGLE_AGENT_BACKEND and env_id not in SINGLE_AGENT_TASKS:
+        raise ValueError(
+            f"env_backend {backend!r} steps the suite's tasks ({', '.join(SINGLE_AGENT_TASKS)}), not {env_id!r}; "
+            f"use env_backend {DEFAULT_SINGLE_AGENT_BACKEND!r}"
+        )
+    return backend, n_envs, kwargs
+
+
+def make_training_env(env_id: str, backend: str = DEFAULT_SINGLE_AGENT_BACKEND, n_envs: int = 1) -> VecEnv:
+    """
+    :param env_id: The gymnasium id.
+    :param backend: One of :data:`SINGLE_AGENT_BACKENDS`.
+    :param n_envs: Envs stepped together.
+    :return: The envs, monitored for SB3's episode statistics (gymnasium: each in ``Monitor`` in a ``DummyVecEnv``,
+        as SB3 wraps an env id itself). Seeding them with ``s`` (the model's seed) seeds env ``b`` with ``s + b``.
+    """
+    if backend == DEFAULT_SINGLE_AGENT_BACKEND:
+        return DummyVecEnv([lambda: Monitor(gym.make(env_id))] * n_envs)
+    return VecMonitor(SingleAgentVecEnv(env_id, n_envs, backend=backend))
+
+
 def make_single_agent_model(config: RunConfig) -> DRQN:
     """:return: The new, untrained model a run config describes."""
+    backend, n_envs, kwargs = split_env_settings(config.env, config.hyperparameters)
     extra = {} if config.prompt == PROMPT_NONE else {"prompt": config.prompt}
     model_class = single_agent_class(config.algo, config.prompt)
-    return model_class(config.env, seed=config.seed, device=config.device, **extra, **config.hyperparameters)
+    env = make_training_env(config.env, backend, n_envs)
+    return model_class(env, seed=config.seed, device=config.device, **extra, **kwargs)
 
 
 def load_single_agent_model(path: Path, config: RunConfig, device: str, train: bool = False) -> DRQN:
@@ -64,13 +137,17 @@ def load_single_agent_model(path: Path, config: RunConfig, device: str, train: b
     :param train: Attach a training env (seeded as the run was), to continue learning.
     :return: The loaded model.
     """
-    env = seeded_env(config.env, config.seed) if train else None
+    env = None
+    if train:
+        backend, n_envs, _ = split_env_settings(config.env, config.hyperparameters)
+        env = make_training_env(config.env, backend, n_envs)
+        env.seed(config.seed)
     return single_agent_class(config.algo, config.prompt).load(path, env=env, device=device)
 
 
-def seeded_env(env_id: str, seed: int) -> DummyVecEnv:
-    """:return: One monitored ``env_id`` in SB3's vectorised wrapper, whose next reset starts from ``seed``."""
-    env = DummyVecEnv([lambda: Monitor(gym.make(env_id))])
+def seeded_env(env_id: str, seed: int) -> VecEnv:
+    """:return: One monitored gymnasium ``env_id`` in SB3's ``DummyVecEnv``, whose next reset starts from ``seed``."""
+    env = make_training_env(env_id)
     env.seed(seed)
     return env
 
@@ -89,6 +166,13 @@ class SeededEvalCallback(EvalCallback):
         super().__init__(seeded_env(env_id, seed), **kwargs)
         self.seed = seed
 
+    def _init_callback(self) -> None:
+        # Training on a task batch (VecMonitor over SingleAgentVecEnv) and evaluating on the gymnasium env is
+        # meant (they play the same episodes; no normalising wrapper differs): SB3's type check would warn.
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
+            super()._init_callback()
+
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.seed)
@@ -99,10 +183,12 @@ def single_agent_eval_callback(
     config: RunConfig,
     folder: Path,
     verbose: int,
+    eval_freq: int,
     callback_after_eval: BaseCallback | None = None,
     save_best: bool = True,
 ) -> SeededEvalCallback:
     """
+    :param eval_freq: Callback calls between evaluations (each call is one step of every training env).
     :param callback_after_eval: Run after every evaluation (it may stop training).
     :param save_best: Also keep the best model as ``best_model.zip``.
     :return: The run's periodic greedy evaluation, writing ``evaluations.npz``.
@@ -111,7 +197,7 @@ def single_agent_eval_callback(
         config.env,
         seed=config.seed + EVAL_SEED_OFFSET,
         n_eval_episodes=config.eval_episodes,
-        eval_freq=config.eval_freq,
+        eval_freq=eval_freq,
         log_path=str(folder),
         best_model_save_path=str(folder) if save_best else None,
         deterministic=True,

@@ -54,7 +54,7 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
         "qmix_tree/reference-5/seed1",
     ]
     schedule = plan.run(dict(plan.ablations["switch_threshold"])[None][0])
-    # The profile pins the committed runs' mpe2 envs; the single-agent grid has no env_backend.
+    # The profile pins the committed runs' mpe2 envs; the single-agent grid names none (gymnasium envs).
     mpe2 = ("env_backend", "mpe2")
     assert schedule.params == (mpe2, ("prompt_config.switch_threshold", None))
     assert "null" in schedule.param_items[1]

@@ -31,6 +31,7 @@ from marl.run_folder import (
     create_run_folder,
     read_evaluations,
     read_progress,
+    read_run_config,
     truncate_progress,
     write_run_config,
 )
@@ -150,6 +151,22 @@ def test_train_and_eval_drqn_into_the_same_run_folders(tmp_path, capsys, prompt)
     printed = float(out.split("return ")[1].split(" ±")[0])
     assert printed == pytest.approx(evaluations.results[-1].mean(), abs=0.005)
     assert "(26 frames)" in out and gif.read_bytes()[:6] == b"GIF89a"  # the reset frame and one per step
+
+
+def test_drqn_trains_on_the_vector_backend_from_the_command_line(tmp_path):
+    # Three envs on either backend play the same episodes, so the runs learn alike; evaluations (on the
+    # gymnasium env) come every 150 env steps whatever n_envs, and the checkpoint resumes exactly.
+    evaluations = {}
+    for backend in ("gymnasium", "vector"):
+        argv = ["train", "--algo", "drqn", "--env", "spread-1", "--seed", "0", "-n", "300", "--n-envs", "3"]
+        argv += ["--eval-freq", "150", "--eval-episodes", "2", "--save-freq", "150", "-f", str(tmp_path / backend)]
+        assert run([*argv, "--verbose", "0", "--params", *DRQN_TINY, "train_freq:4", f"env_backend:{backend}"]) == 0
+        folder = tmp_path / backend / "drqn" / "spread-1_1"
+        assert read_run_config(folder).hyperparameters["env_backend"] == backend
+        assert DRQN.load(folder / "model.zip").n_envs == 3
+        evaluations[backend] = read_evaluations(folder)
+    assert evaluations["vector"].timesteps.tolist() == evaluations["gymnasium"].timesteps.tolist() == [150, 300]
+    np.testing.assert_allclose(evaluations["vector"].results, evaluations["gymnasium"].results, atol=1e-4)
 
 
 def test_resume_a_drqn_run(tmp_path, capsys, monkeypatch):
@@ -378,7 +395,13 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         (["train", "--algo", "qmix", "--env", "ant-3"], 1, "valid: spread-N"),
         (["train", "--algo", "qmix"], 1, "--env"),
         (["train", "--algo", "drqn", "--env", "spread-3"], 1, "valid: spread-1, tag-1, CartPoleNoVel-v1"),
-        (["train", "--algo", "drqn", "--env", "spread-1", "--n-envs", "2"], 1, "--n-envs"),
+        (["train", "--algo", "drqn", "--env", "spread-1", "--params", "env_backend:jax"], 1, "'gymnasium', 'vector'"),
+        (
+            ["train", "--algo", "drqn", "--env", "CartPoleNoVel-v1", "--params", "env_backend:vector"],
+            1,
+            "spread-1, tag-1",
+        ),
+        (["train", "--algo", "drqn", "--env", "spread-1", "--params", "n_envs:0"], 1, "n_envs must be an integer >= 1"),
         ([*TRAIN, "--prompt", "forest"], 2, "invalid choice: 'forest'"),
         ([*TRAIN, "-n", "-5"], 2, "must be an integer >= 1"),
         ([*TRAIN, "--params", "foo:1"], 1, "['foo']"),

@@ -181,6 +181,8 @@ CASES = [
     pytest.param("qmix", "spread-3", "none", [*MULTI_AGENT, VECTOR], id="qmix-vector", marks=pytest.mark.slow),
     pytest.param("drqn", "spread-1", "none", SINGLE_AGENT, id="drqn", marks=pytest.mark.slow),
     pytest.param("drqn", "spread-1", "tree", [*SINGLE_AGENT, *PROMPT], id="prompted-drqn"),
+    # VecMonitor over the vector task batch (SB3's VecEnvWrapper needs its own pickling).
+    pytest.param("drqn", "spread-1", "none", [*SINGLE_AGENT, VECTOR, "n_envs:2"], id="drqn-vector"),
 ]
 
 

@@ -171,7 +171,7 @@ def test_a_run_config_written_before_env_backend_existed_reads_as_mpe2(tmp_path)
     write_run_config(tmp_path, RunConfig("qmix", TASK, hyperparameters={"env_backend": "vector"}, **settings))
     assert read_run_config(tmp_path).hyperparameters == {"env_backend": "vector"}
     write_run_config(tmp_path, RunConfig("drqn", "spread-1", hyperparameters={"batch_size": 4}, **settings))
-    assert read_run_config(tmp_path).hyperparameters == {"batch_size": 4}  # DRQN has no env_backend
+    assert read_run_config(tmp_path).hyperparameters == {"batch_size": 4}  # none named: gymnasium envs
 
 
 # ---- DRQN and PromptedDRQN on a single-agent VecEnv over make_vec_task -----------------------------------

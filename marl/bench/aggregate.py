@@ -47,6 +47,7 @@ class RunData:
     :param cpu_s: CPU seconds of its processes, ``None`` when not recorded.
     :param steps_trained: Env steps those processes trained.
     :param complete: Whether it reached its budget.
+    :param peak_rss_mb: The highest peak resident memory of its processes (MiB), ``None`` when not recorded.
     """
 
     spec: RunSpec
@@ -56,6 +57,7 @@ class RunData:
     cpu_s: float | None
     steps_trained: int
     complete: bool
+    peak_rss_mb: float | None = None
 
     def column_curve(self, column: str) -> RunCurve | None:
         """:return: A ``progress.csv`` column against env steps (rows where it is logged), or ``None``."""
@@ -85,6 +87,7 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
     wall: dict[str, float] = {}
     cpu: dict[str, float | None] = {}
     steps: dict[str, int] = {}
+    peak: dict[str, float] = {}
     for row in read_run_rows(results):
         run_id, trained = row["run_id"], int(row["end_step"]) - int(row["start_step"])
         wall[run_id] = wall.get(run_id, 0.0) + float(row["wall_s"])
@@ -92,6 +95,8 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
         previous = cpu.get(run_id, 0.0)
         cpu[run_id] = None if previous is None or not row.get("cpu_s") else previous + float(row["cpu_s"])
         steps[run_id] = steps.get(run_id, 0) + max(trained, 0)
+        if row.get("peak_rss_mb"):  # absent from an older runs.csv
+            peak[run_id] = max(peak.get(run_id, 0.0), float(row["peak_rss_mb"]))
     runs = {}
     for spec in plan.runs:
         folder = find_run_folder(results / spec.root, spec.task)
@@ -107,7 +112,7 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
         )
         progress = read_progress(folder) if (folder / "progress.csv").is_file() else {}
         i = spec.run_id
-        runs[i] = RunData(spec, curve, progress, wall.get(i), cpu.get(i), steps.get(i, 0), complete)
+        runs[i] = RunData(spec, curve, progress, wall.get(i), cpu.get(i), steps.get(i, 0), complete, peak.get(i))
     return runs
 
 

@@ -8,6 +8,8 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from marl.bench.aggregate import (
     PROMPT_ORDER,
     PROMPT_RATIO,
@@ -146,20 +148,29 @@ def threshold_table(report: Report, rows: Sequence[dict[str, Any]]) -> str:
 
 
 def wall_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
-    """:return: Markdown and rows of wall-clock and CPU seconds per 1k steps, and prompted / plain ratios."""
+    """
+    :return: Markdown and rows of wall-clock and CPU seconds per 1k steps, prompted / plain ratios, and, where
+        ``runs.csv`` records it, the peak memory of a run's processes (mean ± std over seeds).
+    """
     rows, lines = [], []
+    with_memory = any(run.peak_rss_mb is not None for run in report.runs.values())
     for task, algo, prompt in report.methods:
         row: dict[str, Any] = {"task": task, "algo": algo, "prompt": prompt}
         cells = [task, method_label(algo, prompt)]
+        runs = report.method_runs(task, algo, prompt)
         for kind, cpu in (("wall", False), ("cpu", True)):
-            cost = report.seconds_per_1k(report.method_runs(task, algo, prompt), cpu)
+            cost = report.seconds_per_1k(runs, cpu)
             plain = report.seconds_per_1k(report.method_runs(task, algo, PROMPT_NONE), cpu)
             ratio = None if cost is None or plain is None or prompt == PROMPT_NONE else cost[0] / plain[0]
             row[f"{kind}_s_per_1k"], row[f"{kind}_overhead"] = cost, ratio
             cells += [format_mean_std(cost), format_ratio(ratio)]
+        if with_memory:
+            row["peak_rss_mb"] = mean_std(np.array([r.peak_rss_mb for r in runs if r.peak_rss_mb is not None]))
+            cells.append(format_mean_std(row["peak_rss_mb"], digits=0))
         rows.append(row)
         lines.append(cells)
     header = ["task", "method", "wall-clock s / 1k steps", "overhead (wall)", "CPU s / 1k steps", "overhead (CPU)"]
+    header += ["peak memory (MB)"] if with_memory else []
     return markdown_table(header, lines), rows
 
 

@@ -10,6 +10,7 @@ names as detached (the logger, and the replay buffer, which has its own file), p
 
 from __future__ import annotations
 
+import inspect
 import io
 import os
 import pickle
@@ -25,6 +26,7 @@ import numpy as np
 import torch as th
 from gymnasium.utils import EzPickle
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.vec_env import VecEnvWrapper
 from typing_extensions import Self
 
 from sb3_ctx.common.callbacks import MCT2Callback
@@ -59,6 +61,15 @@ def _update_state(obj: Any, state: dict[str, Any]) -> None:
     obj.__dict__.update(state)
 
 
+def _bare(cls: type) -> Any:
+    return cls.__new__(cls)
+
+
+def _update_wrapper_state(wrapper: VecEnvWrapper, state: dict[str, Any]) -> None:
+    wrapper.__dict__.update(state)
+    wrapper.class_attributes = dict(inspect.getmembers(type(wrapper)))  # what VecEnvWrapper.__init__ keeps
+
+
 def _view_of(base: np.ndarray, dtype: np.dtype, shape: tuple[int, ...], offset: int, strides: tuple[int, ...]) -> Any:
     return np.ndarray(shape, dtype, buffer=base, offset=offset, strides=strides)
 
@@ -80,7 +91,7 @@ def _weak_key_dictionary(items: list[tuple[Any, Any]]) -> weakref.WeakKeyDiction
 
 class _TrainingStatePickler(cloudpickle.Pickler):
     """
-    cloudpickle, with three things kept that plain pickling loses or refuses:
+    cloudpickle, with four things kept that plain pickling loses or refuses:
 
     - a ``WeakKeyDictionary`` (the controller's sequence GRUs, keyed by network) keeps its entries: remade on
       demand, they would draw from torch's generator again;
@@ -88,7 +99,9 @@ class _TrainingStatePickler(cloudpickle.Pickler):
       of one buffer; pickled as copies, the views would no longer write into it);
     - ``EzPickle`` objects (the PettingZoo/mpe2 envs) keep their state: ``EzPickle`` pickles only the
       constructor arguments, so an env would come back freshly made, its episode and generator lost. Their
-      pygame render resources cannot be pickled; the rebuild makes new ones.
+      pygame render resources cannot be pickled; the rebuild makes new ones;
+    - SB3's ``VecEnvWrapper`` (``VecMonitor``) keeps a mapping of its class's members, abstract-class internals
+      included, which cannot be pickled; it is remade from the class.
     """
 
     def reducer_override(self, obj: Any) -> Any:
@@ -98,6 +111,9 @@ class _TrainingStatePickler(cloudpickle.Pickler):
             reduction = _array_view_reduction(obj)
             if reduction is not None:
                 return reduction
+        if isinstance(obj, VecEnvWrapper):
+            state = {name: value for name, value in vars(obj).items() if name != "class_attributes"}
+            return _bare, (type(obj),), state, None, None, _update_wrapper_state
         if isinstance(obj, EzPickle) and not isinstance(obj, type):
             state = {
                 name: value for name, value in vars(obj).items() if not type(value).__module__.startswith("pygame")

@@ -22,7 +22,7 @@ single_agent:
   algos: [drqn]
   prompts: [none, tree]
   tasks: [spread-1]
-  params:                     # the main grid's but env_backend: DRQN steps its gymnasium env
+  params:                     # the main grid's but env_backend: DRQN keeps its default, gymnasium
     prompt_config.preset: ours
 
 ablations:

@@ -25,7 +25,7 @@ single_agent:
   algos: [drqn]
   prompts: [none, tree, pool]
   tasks: [spread-1]
-  params: {}                  # not the main grid's: DRQN steps its gymnasium env and has no env_backend
+  params: {}                  # not the main grid's: DRQN keeps its default env_backend, its gymnasium env
 
 # Ablations: small grids on one algorithm + prompt mode + task, each varying one setting (`--params KEY:VALUE`).
 # A value equal to the zoo config's own is the main grid's run, shared rather than trained twice.
