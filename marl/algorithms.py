@@ -260,8 +260,10 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             optim_eps=self.optim_eps,
             standardise_rewards=self.standardise_rewards,
         )
+        # The suite's states are the agents' observations joined: stored once (half the replay's memory).
+        joined = self.state_dim == self.n_agents * self.obs_dim
         self.episode_storage = EpisodeStorage(
-            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim
+            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, state_from_obs=joined
         )
         self.exploration_schedule = LinearSchedule(self.epsilon_start, self.epsilon_finish, self.epsilon_anneal_time)
         self.exploration_rate = self.exploration_schedule(0)
@@ -604,6 +606,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
         arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
         arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
+        arrays["state_from_obs"] = np.asarray(state["state_from_obs"])
         write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))
 
     def load_replay_buffer(self, path: str | os.PathLike[str]) -> None:
@@ -618,6 +621,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
                 data = {name: archive[name] for name in archive.files}
             data["shape"] = tuple(int(v) for v in data["shape"])
             data["n_added"] = int(data["n_added"])
+            data["state_from_obs"] = bool(data.get("state_from_obs", False))
             storage = EpisodeStorage.from_state_dict(data)
         except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not a replay buffer saved by marl: {error}") from error

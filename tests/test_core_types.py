@@ -140,6 +140,42 @@ def test_storage_state_dict_round_trip():
     np.testing.assert_array_equal(restored.lengths, storage.lengths)
 
 
+def test_storage_with_the_state_from_the_observations_stores_them_once():
+    stored = EpisodeStorage(capacity=3, max_length=4, n_agents=2, obs_dim=3, state_dim=6)
+    joined = EpisodeStorage(capacity=3, max_length=4, n_agents=2, obs_dim=3, state_dim=6, state_from_obs=True)
+    for i in range(4):
+        for storage in (stored, joined):
+            storage.add(make_trajectory(2 + i % 2, reward=float(i)))
+    batch, expected = joined.batch(np.array([0, 2])), stored.batch(np.array([0, 2]))
+    np.testing.assert_array_equal(batch.state, expected.state)
+    np.testing.assert_array_equal(trajectories_at(joined, [1])[0].state, trajectories_at(stored, [1])[0].state)
+    assert joined.state.base is not None and "state" not in joined.state_dict()  # a view: no second copy
+    restored = EpisodeStorage.from_state_dict(joined.state_dict())
+    assert restored.state_from_obs and restored.n_added == 4
+    np.testing.assert_array_equal(restored.state, stored.state)
+    other = make_trajectory(2)
+    with pytest.raises(ValueError, match="not its agents' observations joined"):
+        joined.add(Trajectory(other.obs, other.state + 1.0, other.actions, other.rewards, other.terminated))
+    with pytest.raises(ValueError, match="state_dim = n_agents \\* obs_dim = 6, got 5"):
+        EpisodeStorage(capacity=3, max_length=4, n_agents=2, obs_dim=3, state_dim=5, state_from_obs=True)
+
+
+def test_storage_saved_before_state_from_obs_loads_with_its_states():
+    storage = EpisodeStorage(capacity=3, max_length=4, n_agents=2, obs_dim=3, state_dim=6)
+    storage.add(make_trajectory(3))
+    old_dict = {key: value for key, value in storage.state_dict().items() if key != "state_from_obs"}
+    restored = EpisodeStorage.from_state_dict(old_dict)
+    assert not restored.state_from_obs
+    np.testing.assert_array_equal(restored.state, storage.state)
+    # An old pickle (DRQN's replay buffer pickles its storage) had the states as the attribute ``state``.
+    old_pickle = {**vars(storage), "state": storage.state.copy()}
+    del old_pickle["_state"], old_pickle["state_from_obs"]
+    unpickled = EpisodeStorage.__new__(EpisodeStorage)
+    unpickled.__setstate__(old_pickle)
+    assert not unpickled.state_from_obs
+    np.testing.assert_array_equal(unpickled.state, storage.state)
+
+
 def test_bridge_selects_top_returns_best_first():
     storage = EpisodeStorage(capacity=10, max_length=4, n_agents=2, obs_dim=3, state_dim=6)
     for reward in [0.5, 3.0, -1.0, 2.0, 1.0]:

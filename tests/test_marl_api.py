@@ -18,6 +18,7 @@ from stable_baselines3.common.callbacks import (
 from stable_baselines3.common.logger import configure
 
 from marl import IQL, QMIX, VDN, MultiAgentAlgorithm, MultiAgentEvalCallback, evaluate
+from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.envs import make_task
 
 TASK = "spread-3"
@@ -97,6 +98,22 @@ def test_same_seed_same_training():
     again = VDN(TASK, seed=3, **FAST).learn(150)
     for a, b in zip(first.controller.agent.parameters(), again.controller.agent.parameters()):
         assert th.equal(a, b)
+
+
+def test_the_replay_stores_the_state_once_and_trains_as_with_stored_states():
+    # The suite's state is the agents' observations joined: the replay keeps only the observations.
+    joined = QMIX(TASK, seed=3, **FAST)
+    assert joined.episode_storage.state_from_obs
+    stored = QMIX(TASK, seed=3, **FAST)
+    storage = joined.episode_storage
+    stored.episode_storage = EpisodeStorage(
+        storage.capacity, storage.max_length, storage.n_agents, storage.obs_dim, storage.state_dim
+    )
+    joined.learn(300), stored.learn(300)
+    assert joined.learner.n_updates == stored.learner.n_updates > 0
+    for a, b in zip(joined.learner.params, stored.learner.params):
+        assert th.equal(a, b)
+    np.testing.assert_array_equal(joined.episode_storage.state, stored.episode_storage.state)
 
 
 # ---- predict -----------------------------------------------------------------------------------------

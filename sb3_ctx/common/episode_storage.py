@@ -39,9 +39,14 @@ class EpisodeStorage:
     :param n_agents: Agents per step (1 for a single-agent env).
     :param obs_dim: Per-agent observation size.
     :param state_dim: Global state size.
+    :param state_from_obs: The global state is the agents' observations joined (as in every task of the suite):
+        it is not stored but read through a view of :attr:`obs`, which halves the memory (and the saved size)
+        of a buffer whose observations are most of it; an episode whose state differs is refused.
     """
 
-    def __init__(self, capacity: int, max_length: int, n_agents: int, obs_dim: int, state_dim: int) -> None:
+    def __init__(
+        self, capacity: int, max_length: int, n_agents: int, obs_dim: int, state_dim: int, state_from_obs: bool = False
+    ) -> None:
         for name, value in (
             ("capacity", capacity),
             ("max_length", max_length),
@@ -56,8 +61,14 @@ class EpisodeStorage:
         self.n_agents = int(n_agents)
         self.obs_dim = int(obs_dim)
         self.state_dim = int(state_dim)
+        if state_from_obs and self.state_dim != self.n_agents * self.obs_dim:
+            raise ValueError(
+                f"EpisodeStorage with state_from_obs needs state_dim = n_agents * obs_dim = "
+                f"{self.n_agents * self.obs_dim}, got {state_dim}"
+            )
+        self.state_from_obs = bool(state_from_obs)
         self.obs = np.zeros((capacity, max_length + 1, n_agents, obs_dim), dtype=np.float32)
-        self.state = np.zeros((capacity, max_length + 1, state_dim), dtype=np.float32)
+        self._state = None if state_from_obs else np.zeros((capacity, max_length + 1, state_dim), dtype=np.float32)
         self.actions = np.zeros((capacity, max_length, n_agents), dtype=np.int64)
         self.rewards = np.zeros((capacity, max_length), dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=bool)
@@ -66,6 +77,20 @@ class EpisodeStorage:
 
     def __len__(self) -> int:
         return min(self.n_added, self.capacity)
+
+    @property
+    def state(self) -> np.ndarray:
+        """Global states ``[capacity, max_length + 1, state_dim]`` (with ``state_from_obs``, a view of ``obs``)."""
+        if self._state is None:
+            return self.obs.reshape(self.capacity, self.max_length + 1, self.state_dim)
+        return self._state
+
+    def __setstate__(self, data: dict[str, Any]) -> None:
+        # A storage pickled before state_from_obs existed kept its states as the attribute ``state``.
+        if "state" in data:
+            data = {**data, "_state": data["state"], "state_from_obs": False}
+            del data["state"]
+        self.__dict__.update(data)
 
     def add(self, trajectory: Trajectory) -> int:
         """
@@ -81,14 +106,20 @@ class EpisodeStorage:
                 f"Episode with obs {trajectory.obs.shape[1:]} and state_dim {trajectory.state_dim} does not fit "
                 f"storage with (n_agents, obs_dim) = {(self.n_agents, self.obs_dim)}, state_dim {self.state_dim}"
             )
-        row = self.n_added % self.capacity
         steps = trajectory.length
+        if self.state_from_obs and not np.array_equal(trajectory.state, trajectory.obs.reshape(steps + 1, -1)):
+            raise ValueError(
+                "This EpisodeStorage reads the state from the observations (state_from_obs), but the episode's "
+                "state is not its agents' observations joined"
+            )
+        row = self.n_added % self.capacity
         self.obs[row] = 0.0
-        self.state[row] = 0.0
         self.actions[row] = 0
         self.rewards[row] = 0.0
         self.obs[row, : steps + 1] = trajectory.obs
-        self.state[row, : steps + 1] = trajectory.state
+        if self._state is not None:
+            self._state[row] = 0.0
+            self._state[row, : steps + 1] = trajectory.state
         self.actions[row, :steps] = trajectory.actions
         self.rewards[row, :steps] = trajectory.rewards
         self.terminated[row] = trajectory.terminated
@@ -132,23 +163,27 @@ class EpisodeStorage:
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to restore the storage (used by ``save_replay_buffer`` and resume)."""
         size = len(self)
-        return {
+        data = {
             "shape": (self.capacity, self.max_length, self.n_agents, self.obs_dim, self.state_dim),
             "n_added": self.n_added,
+            "state_from_obs": self.state_from_obs,
             "obs": self.obs[:size].copy(),
-            "state": self.state[:size].copy(),
             "actions": self.actions[:size].copy(),
             "rewards": self.rewards[:size].copy(),
             "terminated": self.terminated[:size].copy(),
             "lengths": self.lengths[:size].copy(),
         }
+        if self._state is not None:
+            data["state"] = self._state[:size].copy()
+        return data
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any]) -> EpisodeStorage:
-        """Inverse of :meth:`state_dict`."""
-        storage = cls(*data["shape"])
+        """Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states)."""
+        storage = cls(*data["shape"], state_from_obs=bool(data.get("state_from_obs", False)))
         size = len(data["lengths"])
-        for name in ("obs", "state", "actions", "rewards", "terminated", "lengths"):
+        names = ["obs", "actions", "rewards", "terminated", "lengths"] + ([] if storage.state_from_obs else ["state"])
+        for name in names:
             getattr(storage, name)[:size] = data[name]
         storage.n_added = int(data["n_added"])
         return storage

@@ -108,7 +108,10 @@ class EpisodeSequenceBuffer(BaseBuffer):
     def reset(self) -> None:
         """Forget every stored and every unfinished episode."""
         super().reset()
-        self.storage = EpisodeStorage(self.capacity, self.max_episode_length, 1, self.obs_dim, self.obs_dim)
+        # The state of a single-agent episode is its observation: stored once.
+        self.storage = EpisodeStorage(
+            self.capacity, self.max_episode_length, 1, self.obs_dim, self.obs_dim, state_from_obs=True
+        )
         self._pending_obs = np.zeros((self.n_envs, self.max_episode_length + 1, self.obs_dim), dtype=np.float32)
         self._pending_actions = np.zeros((self.n_envs, self.max_episode_length), dtype=np.int64)
         self._pending_rewards = np.zeros((self.n_envs, self.max_episode_length), dtype=np.float32)
