@@ -18,3 +18,4 @@ random_episodes: 200
 params:
   n_envs: 8
   env_backend: vector
+  target_update_interval: 1600  # ours, as the `scaling` profile (200 updates between target updates)
