@@ -1,5 +1,7 @@
 """
-Agent scaling (paper Fig. 5a): plain and prompted QMIX on spread-N for N in {3, 5, 10, 20, 50}, short runs.
+What agent scaling costs: plain and prompted QMIX on spread-N for N in {3, 5, 10, 20, 50}, short runs (where
+the time goes and the peak memory per N). What each N learns at the paper's budget (Fig. 5a) is the `scaling`
+profile: ``marl bench --profile scaling``.
 
 ::
 

@@ -8,7 +8,8 @@
     marl bench --profile quick --results results/quick --dry-run
     marl bench --profile quick --results results/try --only spread-3 --budget 5000
     marl bench --profile paper --results results/paper --backend ray --ray-address auto
-    marl report results/quick --out docs/results.md --scaling results/scaling
+    marl report results/quick --out docs/results.md
+    marl report results/quick --out docs/with_costs.md --scaling results/scaling  # + benchmarks/scaling.py
 
 The results folder gets ``plan.json`` (the expanded grid, what ``marl report`` reads), ``runs.csv`` (one row
 per process), ``summary.json`` (the grid's wall-clock over all invocations) and ``raw/``, the run folders (not

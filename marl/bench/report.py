@@ -370,9 +370,10 @@ def scaling_section(folder: Path, figure_path: Path) -> str:
     plot_scaling(rows, figure_path)
     command = f"python benchmarks/scaling.py --out {_display(folder)}"
     return (
-        "## Agent scaling (paper Fig. 5a)\n\n"
-        f"From `{command}`: short runs, so the returns show what each N reaches within its budget, not a "
-        f"converged policy.\n\n![agent scaling]({figure_path.name})\n\n{md_path.read_text()}"
+        "## Agent scaling: cost per step (short runs)\n\n"
+        f"From `{command}`: short runs that measure what each N costs; their returns show what each N reaches "
+        "within its budget, not a converged policy (the `scaling` profile trains to the paper's 1M steps)."
+        f"\n\n![agent scaling]({figure_path.name})\n\n{md_path.read_text()}"
     )
 
 
