@@ -313,8 +313,11 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
             if end[0] is not None and end[1] is not None:
                 diff = end[0][0] - end[1][0]
                 spread = math.hypot(end[0][1], end[1][1])
+                seeds = min(len(report.method_runs(task, algo, p)) for p in (prompt, PROMPT_NONE))
                 size = "within" if abs(diff) <= spread else "beyond"
-                parts[-1] += f"; at {budget} {end[0][0]:.2f} vs {end[1][0]:.2f} ({diff:+.2f}, {size} the seeds' spread)"
+                # One seed has no spread: "beyond" would claim more than one run can show.
+                reading = f"{size} the seeds' spread" if seeds > 1 else "one seed: no spread to compare"
+                parts[-1] += f"; at {budget} {end[0][0]:.2f} vs {end[1][0]:.2f} ({diff:+.2f}, {reading})"
             diag = next((d for d in diagnostics if (d["task"], d["algo"], d["prompt"]) == (task, algo, prompt)), None)
             if diag is not None and diag["ratio_mean"] is not None:
                 parts[-1] += f", prompted-step ratio {diag['ratio_mean'][0]:.3f}"
