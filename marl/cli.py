@@ -73,7 +73,7 @@ from marl.single_agent import (
     split_env_settings,
 )
 from marl.tuning.cli import add_tune_parser
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
+from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, keyword_stand_in, read_yaml, resolve_hyperparameters
 from sb3_ctx.envs import make_task, parse_task_id
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 
@@ -322,20 +322,15 @@ def constructor_keywords(algorithm: type[MultiAgentAlgorithm]) -> Callable[..., 
     :param algorithm: The class.
     :return: A callable with that signature.
     """
-    parameters: dict[str, inspect.Parameter] = {}
+    names = []
     for klass in reversed(algorithm.__mro__):
         init = vars(klass).get("__init__")
         if klass is object or init is None:
             continue
         for parameter in list(inspect.signature(init).parameters.values())[1:]:
             if parameter.kind in (parameter.POSITIONAL_OR_KEYWORD, parameter.KEYWORD_ONLY):
-                parameters[parameter.name] = parameter.replace(kind=inspect.Parameter.KEYWORD_ONLY)
-
-    def keywords(**kwargs: Any) -> None:
-        """Accepts the constructor's keyword arguments."""
-
-    keywords.__signature__ = inspect.Signature(list(parameters.values()))  # type: ignore[attr-defined]
-    return keywords
+                names.append(parameter.name)
+    return keyword_stand_in(names)
 
 
 def run_hyperparameters(
@@ -620,12 +615,12 @@ def make_eval_callback(
     """
     if config.eval_freq == 0:
         return None
+    eval_freq = _calls(config.eval_freq, model.n_envs)
     if config.algo in SINGLE_AGENT_ALGOS:
-        eval_freq = _calls(config.eval_freq, model.n_envs)
         return single_agent_eval_callback(config, folder, verbose, eval_freq, callback_after_eval, save_best)
     return MultiAgentEvalCallback(
         n_eval_episodes=config.eval_episodes,
-        eval_freq=_calls(config.eval_freq, model.n_envs),
+        eval_freq=eval_freq,
         log_path=str(folder),
         best_model_save_path=str(folder) if save_best else None,
         callback_after_eval=callback_after_eval,

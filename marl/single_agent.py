@@ -13,7 +13,6 @@ which plays the same episodes. Evaluation and rendering always use the gymnasium
 
 from __future__ import annotations
 
-import inspect
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -29,7 +28,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.run_folder import PROMPT_NONE, RunConfig
-from sb3_ctx.common.zoo_config import valid_hyperparameters
+from sb3_ctx.common.zoo_config import keyword_stand_in, valid_hyperparameters
 from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN, PromptedDRQN
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS
 from sb3_ctx.envs.vector import SingleAgentVecEnv
@@ -71,15 +70,7 @@ def single_agent_keywords(algo: str) -> Callable[..., None]:
     :return: A stand-in whose keyword arguments are what a zoo entry may set for ``algo``: the prompted class's
         constructor arguments (a superset of the plain one's) and :data:`ENV_SETTINGS`.
     """
-    names = [*valid_hyperparameters(SINGLE_AGENT_ALGOS[algo][1]), *ENV_SETTINGS]
-
-    def keywords(**kwargs: Any) -> None:
-        """Accepts the run's hyperparameters."""
-
-    keywords.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
-        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY) for name in names]
-    )
-    return keywords
+    return keyword_stand_in([*valid_hyperparameters(SINGLE_AGENT_ALGOS[algo][1]), *ENV_SETTINGS])
 
 
 def split_env_settings(env_id: str, hyperparameters: dict[str, Any]) -> tuple[str, int, dict[str, Any]]:

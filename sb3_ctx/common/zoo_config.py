@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +70,24 @@ def valid_hyperparameters(constructor: Callable[..., Any], excluded: tuple[str, 
         if not any(p.kind == p.VAR_KEYWORD for p in parameters.values()):
             break
     return names
+
+
+def keyword_stand_in(names: Iterable[str]) -> Callable[..., None]:
+    """
+    A stand-in constructor for :func:`resolve_hyperparameters` that accepts exactly ``names`` as keyword arguments
+    (for a class whose signature does not show them all, or a run that takes settings beside them).
+
+    :param names: The valid keys, in the order error messages list them.
+    :return: A callable with that signature.
+    """
+
+    def keywords(**kwargs: Any) -> None:
+        """Accepts the listed keyword arguments."""
+
+    keywords.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY) for name in dict.fromkeys(names)]
+    )
+    return keywords
 
 
 def resolve_hyperparameters(
