@@ -621,7 +621,6 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
                 data = {name: archive[name] for name in archive.files}
             data["shape"] = tuple(int(v) for v in data["shape"])
             data["n_added"] = int(data["n_added"])
-            data["state_from_obs"] = bool(data.get("state_from_obs", False))
             storage = EpisodeStorage.from_state_dict(data)
         except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not a replay buffer saved by marl: {error}") from error

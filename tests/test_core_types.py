@@ -169,7 +169,7 @@ def test_storage_saved_before_state_from_obs_loads_with_its_states():
     np.testing.assert_array_equal(restored.state, storage.state)
     # An old pickle (DRQN's replay buffer pickles its storage) had the states as the attribute ``state``.
     old_pickle = {**vars(storage), "state": storage.state.copy()}
-    del old_pickle["_state"], old_pickle["state_from_obs"]
+    del old_pickle["_state"]
     unpickled = EpisodeStorage.__new__(EpisodeStorage)
     unpickled.__setstate__(old_pickle)
     assert not unpickled.state_from_obs

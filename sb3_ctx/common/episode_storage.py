@@ -66,7 +66,6 @@ class EpisodeStorage:
                 f"EpisodeStorage with state_from_obs needs state_dim = n_agents * obs_dim = "
                 f"{self.n_agents * self.obs_dim}, got {state_dim}"
             )
-        self.state_from_obs = bool(state_from_obs)
         self.obs = np.zeros((capacity, max_length + 1, n_agents, obs_dim), dtype=np.float32)
         self._state = None if state_from_obs else np.zeros((capacity, max_length + 1, state_dim), dtype=np.float32)
         self.actions = np.zeros((capacity, max_length, n_agents), dtype=np.int64)
@@ -79,6 +78,11 @@ class EpisodeStorage:
         return min(self.n_added, self.capacity)
 
     @property
+    def state_from_obs(self) -> bool:
+        """Whether the states are read from the observations rather than stored (see the class docstring)."""
+        return self._state is None
+
+    @property
     def state(self) -> np.ndarray:
         """Global states ``[capacity, max_length + 1, state_dim]`` (with ``state_from_obs``, a view of ``obs``)."""
         if self._state is None:
@@ -88,7 +92,7 @@ class EpisodeStorage:
     def __setstate__(self, data: dict[str, Any]) -> None:
         # A storage pickled before state_from_obs existed kept its states as the attribute ``state``.
         if "state" in data:
-            data = {**data, "_state": data["state"], "state_from_obs": False}
+            data = {**data, "_state": data["state"]}
             del data["state"]
         self.__dict__.update(data)
 
