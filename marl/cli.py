@@ -291,14 +291,26 @@ def parse_params(items: list[str]) -> dict[str, Any]:
 
     :param items: ``key:value`` strings; ``lr`` stands for ``learning_rate``, ``prompt_config.<field>``
         sets one field of the prompt config.
-    :return: The overrides, with ``prompt_config`` as a mapping.
+    :return: The overrides, with ``prompt_config`` as a mapping (see :func:`nest_params`).
     """
-    overrides: dict[str, Any] = {}
+    params: dict[str, Any] = {}
     for item in items:
         key, separator, text = item.partition(":")
         if not separator or not key:
             raise ValueError(f"--params takes key:value pairs, got {item!r}")
-        value = parse_param_value(text)
+        params[key] = parse_param_value(text)
+    return nest_params(params)
+
+
+def nest_params(params: dict[str, Any]) -> dict[str, Any]:
+    """
+    :param params: ``--params`` keys to values, e.g. ``{"prompt_config.sample_width": 10, "lr": 0.001}``.
+    :return: Zoo-entry overrides, e.g. ``{"prompt_config": {"sample_width": 10}, "learning_rate": 0.001}``.
+    :raises ValueError: A dotted key other than ``prompt_config.<field>``, or a field of a ``prompt_config`` set
+        to a value that is not a mapping.
+    """
+    overrides: dict[str, Any] = {}
+    for key, value in params.items():
         key = PARAM_ALIASES.get(key, key)
         head, dot, field = key.partition(".")
         if not dot:

@@ -8,10 +8,10 @@ import numpy as np
 import optuna
 import pytest
 
-from marl.cli import ALGOS, default_conf_path, main, make_model
+from marl.cli import ALGOS, default_conf_path, main, make_model, nest_params
 from marl.run_folder import read_evaluations, read_run_config
 from marl.tuning.cli import split_trials
-from marl.tuning.spaces import nest_params, suggest
+from marl.tuning.spaces import suggest
 from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
 from sb3_ctx.common.zoo_config import read_yaml
 

@@ -85,17 +85,3 @@ def suggest(trial: optuna.Trial, algo: str, single_agent: bool, prompted: bool) 
     if prompted:
         params.update(suggest_prompt(trial))
     return params
-
-
-def nest_params(params: dict[str, Any]) -> dict[str, Any]:
-    """
-    :param params: ``--params`` key to value, e.g. ``{"prompt_config.sample_width": 10, "gamma": 0.95}``.
-    :return: Zoo-entry overrides, ``{"prompt_config": {"sample_width": 10}, "gamma": 0.95}``.
-    """
-    nested: dict[str, Any] = {}
-    for key, value in params.items():
-        if key.startswith(PROMPT_PREFIX):
-            nested.setdefault("prompt_config", {})[key[len(PROMPT_PREFIX) :]] = value
-        else:
-            nested[key] = value
-    return nested

@@ -20,7 +20,7 @@ import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from marl.cli import make_eval_callback, make_model, run_hyperparameters
+from marl.cli import make_eval_callback, make_model, nest_params, run_hyperparameters
 from marl.run_folder import (
     PROMPT_NONE,
     EpisodeCountCallback,
@@ -30,7 +30,7 @@ from marl.run_folder import (
     write_run_config,
 )
 from marl.single_agent import SINGLE_AGENT_ALGOS
-from marl.tuning.spaces import nest_params, suggest
+from marl.tuning.spaces import suggest
 from sb3_ctx.common.files import write_atomically
 
 STUDY_NAME = "marl-tune"
