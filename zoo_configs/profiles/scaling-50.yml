@@ -1,8 +1,9 @@
 # The `scaling` profile's 50-agent point (issue 12, paper Fig. 5a): plain and prompted QMIX on spread-50 at 500k
 # env steps (the issue's floor for N = 50), vector backend, 8 envs, one update per 8 episodes. One run costs
-# about 36 CPU-minutes plain and 73 with the tree (4.3 and 8.8 CPU s per 1k steps, README "Performance"), and its
-# full replay (5,000 episodes) holds 7.8 GB of observations and 7.8 GB of states: run one at a time on 24 GB.
-#   marl bench --profile scaling-50 --results results/scaling-50 --jobs 1
+# at most 36 CPU-minutes plain and 73 with the tree (4.3 and 8.8 CPU s per 1k steps over the first 20k, README
+# "Performance"), and its full replay (5,000 episodes) holds 7.8 GB (the state is read from the observations, so
+# two runs fit in 24 GB; a finished run's checkpoint keeps its replay on disk, 7.8 GB a run).
+#   marl bench --profile scaling-50 --results results/scaling-50 --jobs 2
 #   marl report results/scaling-50 --out docs/scaling-50.md
 name: scaling-50
 budget: 500000
