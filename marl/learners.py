@@ -121,8 +121,11 @@ class QLearner:
         """
         device = self.device
         # Time-major throughout: the GRU loops over the first axis and the loss does not care about order.
-        obs = th.as_tensor(batch.obs, device=device).transpose(0, 1)
-        states = th.as_tensor(batch.state, device=device).transpose(0, 1)
+        # One time-major copy of the observations: with states read from them, the mixers' inputs
+        # states[:-1] and states[1:] are then contiguous views rather than two more copies.
+        obs = th.as_tensor(batch.obs, device=device).transpose(0, 1).contiguous()
+        stored_states = None if batch.state_from_obs else th.as_tensor(batch.state, device=device)
+        states = obs.flatten(2) if stored_states is None else stored_states.transpose(0, 1)
         actions = th.as_tensor(batch.actions, device=device).transpose(0, 1)
         rewards = th.as_tensor(self._scaled_rewards(batch), device=device).transpose(0, 1)
         terminated = th.as_tensor(batch.terminated, device=device).transpose(0, 1)

@@ -148,6 +148,7 @@ def test_storage_with_the_state_from_the_observations_stores_them_once():
             storage.add(make_trajectory(2 + i % 2, reward=float(i)))
     batch, expected = joined.batch(np.array([0, 2])), stored.batch(np.array([0, 2]))
     np.testing.assert_array_equal(batch.state, expected.state)
+    assert batch.state_from_obs and np.shares_memory(batch.state, batch.obs) and not expected.state_from_obs
     np.testing.assert_array_equal(trajectories_at(joined, [1])[0].state, trajectories_at(stored, [1])[0].state)
     assert joined.state.base is not None and "state" not in joined.state_dict()  # a view: no second copy
     restored = EpisodeStorage.from_state_dict(joined.state_dict())

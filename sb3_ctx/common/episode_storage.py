@@ -16,7 +16,9 @@ class EpisodeBatch:
     Padded episodes ``[batch, time, ...]``; ``filled[b, t]`` marks the real transitions.
 
     ``obs`` and ``state`` have ``max_length + 1`` time steps (the last one follows the last action);
-    ``actions``, ``rewards``, ``terminated`` and ``filled`` have ``max_length``.
+    ``actions``, ``rewards``, ``terminated`` and ``filled`` have ``max_length``. ``state_from_obs``: ``state``
+    is a view of ``obs`` (the agents' observations joined), so a reader may take the states from its own copy
+    of the observations.
     """
 
     obs: np.ndarray
@@ -25,6 +27,7 @@ class EpisodeBatch:
     rewards: np.ndarray
     terminated: np.ndarray
     filled: np.ndarray
+    state_from_obs: bool = False
 
 
 class EpisodeStorage:
@@ -155,13 +158,19 @@ class EpisodeStorage:
         steps = np.arange(horizon)
         filled = steps[None, :] < lengths[:, None]
         terminated = (steps[None, :] == lengths[:, None] - 1) & self.terminated[indices, None]
+        obs = self.obs[indices, : horizon + 1]
+        if self._state is None:
+            state = obs.reshape(len(indices), horizon + 1, self.state_dim)
+        else:
+            state = self._state[indices, : horizon + 1]
         return EpisodeBatch(
-            obs=self.obs[indices, : horizon + 1],
-            state=self.state[indices, : horizon + 1],
+            obs=obs,
+            state=state,
             actions=self.actions[indices, :horizon],
             rewards=self.rewards[indices, :horizon],
             terminated=terminated,
             filled=filled,
+            state_from_obs=self._state is None,
         )
 
     def state_dict(self) -> dict[str, Any]:
