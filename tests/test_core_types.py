@@ -134,10 +134,14 @@ def test_storage_state_dict_round_trip():
     storage = EpisodeStorage(capacity=3, max_length=4, n_agents=2, obs_dim=3, state_dim=6)
     for i in range(4):
         storage.add(make_trajectory(2 + i % 2, reward=float(i)))
-    restored = EpisodeStorage.from_state_dict(storage.state_dict())
+    data = storage.state_dict()
+    # Views of the stored rows: saving a full replay does not hold it twice in memory.
+    assert all(np.shares_memory(data[name], getattr(storage, name)) for name in ("obs", "state", "actions"))
+    restored = EpisodeStorage.from_state_dict(data)
     assert restored.n_added == 4 and len(restored) == 3
     np.testing.assert_array_equal(restored.obs, storage.obs)
     np.testing.assert_array_equal(restored.lengths, storage.lengths)
+    assert not np.shares_memory(restored.obs, storage.obs)
 
 
 def test_storage_with_the_state_from_the_observations_stores_them_once():

@@ -174,20 +174,26 @@ class EpisodeStorage:
         )
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to restore the storage (used by ``save_replay_buffer`` and resume)."""
+        """
+        Everything needed to restore the storage (used by ``save_replay_buffer`` and resume).
+
+        The arrays are views of the stored rows, not copies: a full replay can be written without holding it
+        twice in memory (7.8 GB at spread-50), but they change with the storage, so write them (or copy them)
+        before adding more episodes.
+        """
         size = len(self)
         data = {
             "shape": (self.capacity, self.max_length, self.n_agents, self.obs_dim, self.state_dim),
             "n_added": self.n_added,
             "state_from_obs": self.state_from_obs,
-            "obs": self.obs[:size].copy(),
-            "actions": self.actions[:size].copy(),
-            "rewards": self.rewards[:size].copy(),
-            "terminated": self.terminated[:size].copy(),
-            "lengths": self.lengths[:size].copy(),
+            "obs": self.obs[:size],
+            "actions": self.actions[:size],
+            "rewards": self.rewards[:size],
+            "terminated": self.terminated[:size],
+            "lengths": self.lengths[:size],
         }
         if self._state is not None:
-            data["state"] = self._state[:size].copy()
+            data["state"] = self._state[:size]
         return data
 
     @classmethod
