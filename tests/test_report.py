@@ -47,6 +47,10 @@ def test_values_at_takes_each_runs_latest_point_by_then():
     assert values_at([a, b], 1000).tolist() == [-1.0, -2.0]
     assert values_at([a, b], 700).tolist() == [-3.0]
     assert mean_std(values_at([a, b], 1000)) == (-1.5, 0.5)
+    # A run still going (--partial) has no value at steps more than an evaluation interval past its last point.
+    assert values_at([a, b], 1400).tolist() == [-1.0, -2.0]
+    assert values_at([a, b], 1500).tolist() == [-2.0]
+    assert values_at([a, b], 2000).tolist() == []
 
 
 def test_formatting():

@@ -185,14 +185,21 @@ def values_at(curves: Sequence[RunCurve], step: int) -> np.ndarray:
     """
     Each run's value at ``step``: its latest point at or before it (the point itself on a shared grid).
 
+    A run that stopped short of ``step`` (``--partial``: still running) has no value there: its curve must reach
+    within one evaluation interval of ``step`` (the spacing of its last two points, or its first point's step
+    when it has one), so its last point is not carried forward to steps it has not played.
+
     :param curves: One curve per seed.
     :param step: Env steps.
-    :return: ``[n]`` values of the runs that have a point by then.
+    :return: ``[n]`` values of the runs that have a point by then and have reached it.
     """
     values = []
     for curve in curves:
         before = np.flatnonzero(curve.x <= step)
-        if len(before):
+        if not len(before):
+            continue
+        interval = curve.x[-1] - curve.x[-2] if len(curve.x) > 1 else curve.x[0]
+        if step - curve.x[-1] < interval:
             values.append(curve.returns[before[-1]])
     return np.array(values)
 
