@@ -19,7 +19,7 @@ import pytest
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
 from marl.bench.plan import load_plan
-from marl.bench.records import RUNS_FILE, SUMMARY_FILE, read_run_rows
+from marl.bench.records import RUNS_COLUMNS, RUNS_FILE, SUMMARY_FILE, read_run_rows
 from marl.bench.report import REPORT_FILE
 from marl.bench.run_state import RunState, find_run_folder, inspect_run
 from marl.bench.runner import INTERRUPTED, LOG_FILE, wait_with_usage
@@ -72,6 +72,13 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert wall["peak_rss_mb"][0] > 100 and "peak memory (MB)" in text
     tree = data["methods"]["spread-3/qmix/tree"]
     assert tree["seeds"] == [0] and tree["prompt_ratio_curve"]["x"][-1] <= 1200
+    # An attempt that kept no steps (killed before its first checkpoint, then run again) is not in the cost.
+    with (results / RUNS_FILE).open("a", newline="") as handle:
+        failed = {"run_id": "qmix_tree/spread-3/seed0", "start_step": 0, "end_step": 0, "returncode": -9}
+        csv.writer(handle).writerow([failed.get(column, 9999.0) for column in RUNS_COLUMNS])
+    assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
+    rows = json.loads((results / REPORT_FILE).read_text())["wall_clock"]
+    assert [row for row in rows if (row["algo"], row["prompt"]) == ("qmix", "tree")] == [wall]
 
     # The collaborative controller at every checkpoint, beside the utility policy (which matches the log).
     assert collaborative.main(["--results", str(results)]) == 0

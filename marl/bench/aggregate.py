@@ -90,11 +90,15 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
     peak: dict[str, float] = {}
     for row in read_run_rows(results):
         run_id, trained = row["run_id"], int(row["end_step"]) - int(row["start_step"])
+        if trained <= 0:
+            # An attempt that kept no steps (killed before its first checkpoint, then run again from the
+            # start) is not part of what the run's steps cost.
+            continue
         wall[run_id] = wall.get(run_id, 0.0) + float(row["wall_s"])
         # A row without CPU time (an older runs.csv) leaves the run's CPU time unknown.
         previous = cpu.get(run_id, 0.0)
         cpu[run_id] = None if previous is None or not row.get("cpu_s") else previous + float(row["cpu_s"])
-        steps[run_id] = steps.get(run_id, 0) + max(trained, 0)
+        steps[run_id] = steps.get(run_id, 0) + trained
         if row.get("peak_rss_mb"):  # absent from an older runs.csv
             peak[run_id] = max(peak.get(run_id, 0.0), float(row["peak_rss_mb"]))
     runs = {}
