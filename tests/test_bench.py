@@ -19,7 +19,7 @@ import pytest
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
 from marl.bench.plan import load_plan
-from marl.bench.records import RUNS_COLUMNS, RUNS_FILE, SUMMARY_FILE, read_run_rows
+from marl.bench.records import RUNS_COLUMNS, RUNS_FILE, SUMMARY_FILE, GridSummary, read_run_rows
 from marl.bench.report import REPORT_FILE
 from marl.bench.run_state import RunState, find_run_folder, inspect_run
 from marl.bench.runner import INTERRUPTED, LOG_FILE, wait_with_usage
@@ -130,6 +130,22 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
     assert collaborative.main(["--results", str(results)]) == 0
     assert not (results / COLLABORATIVE_FILE).exists()
+
+
+def test_concurrent_invocations_keep_each_others_summary_records(tmp_path):
+    # Two harness processes on one folder, each loaded summary.json before the other wrote its invocation.
+    first, second = GridSummary("smoke", 1200, 3), GridSummary("smoke", 1200, 3)
+    started = "2026-01-01T10:00:00+00:00"
+    mine = {"started_at": started, "pid": 1, "wall_s": 5.0}
+    first.invocations.append(mine)
+    first.save(tmp_path)
+    second.invocations.append({"started_at": started, "pid": 2, "wall_s": 1.0})
+    second.save(tmp_path)
+    mine["wall_s"] = 9.0
+    first.save(tmp_path)
+    summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert [(inv["pid"], inv["wall_s"]) for inv in summary["invocations"]] == [(1, 9.0), (2, 1.0)]
+    assert summary["total_wall_s"] == 10.0
 
 
 # ---- backends ----------------------------------------------------------------------------------------------

@@ -105,7 +105,8 @@ def bench_command(args: argparse.Namespace) -> int:
                 print(f"           python -m marl {' '.join(spec.train_args(results))} --num-threads 1")
         return 0
     summary = GridSummary.load(results, plan)
-    invocation: dict[str, Any] = {"started_at": now(), "jobs": jobs, "wall_s": 0.0, "launched": len(todo), "failed": 0}
+    invocation: dict[str, Any] = {"started_at": now(), "pid": os.getpid(), "jobs": jobs, "wall_s": 0.0}
+    invocation |= {"launched": len(todo), "failed": 0}
     invocation |= {"only": list(args.only), "cpus": os.cpu_count(), "load_at_start": round(os.getloadavg()[0], 2)}
     if args.backend != "local":
         invocation["backend"] = args.backend

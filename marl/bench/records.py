@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import fcntl
 import json
 import os
 from dataclasses import asdict, dataclass, field
@@ -15,9 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from marl.bench.plan import Plan, RunSpec
+from sb3_ctx.common.files import write_atomically
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.json"
+SUMMARY_LOCK_FILE = ".summary.lock"
 RUNS_COLUMNS = (
     "run_id",
     "algo",
@@ -119,7 +122,8 @@ class GridSummary:
     :param budget: Steps per run.
     :param runs_planned: Runs in the plan.
     :param runs_complete: Runs complete after the latest invocation.
-    :param invocations: One mapping per invocation that launched runs (start, wall-clock, jobs, counts).
+    :param invocations: One mapping per invocation that launched runs (start, process id, wall-clock, jobs,
+        counts), in the order they started.
     """
 
     profile: str
@@ -134,9 +138,23 @@ class GridSummary:
         return float(sum(inv["wall_s"] for inv in self.invocations))
 
     def save(self, results: Path) -> None:
-        """Write ``summary.json``."""
-        data = {**asdict(self), "total_wall_s": round(self.total_wall_s, 2)}
-        (results / SUMMARY_FILE).write_text(json.dumps(data, indent=1) + "\n")
+        """
+        Write ``summary.json``, merged with what other ``marl bench`` processes on the same folder wrote since this
+        one loaded it: under a lock, the file is read again and, of the two records of each invocation (one per
+        ``started_at`` and ``pid``), the one with the longer wall-clock is kept.
+        """
+        path = results / SUMMARY_FILE
+        with (results / SUMMARY_LOCK_FILE).open("w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            on_disk = json.loads(path.read_text()).get("invocations", []) if path.is_file() else []
+            newest: dict[tuple[Any, Any], dict[str, Any]] = {}
+            for invocation in [*on_disk, *self.invocations]:
+                key = (invocation["started_at"], invocation.get("pid"))
+                if key not in newest or invocation["wall_s"] >= newest[key]["wall_s"]:
+                    newest[key] = invocation
+            self.invocations = sorted(newest.values(), key=lambda invocation: invocation["started_at"])
+            data = {**asdict(self), "total_wall_s": round(self.total_wall_s, 2)}
+            write_atomically(path, lambda file: file.write((json.dumps(data, indent=1) + "\n").encode()))
 
     @classmethod
     def load(cls, results: Path, plan: Plan) -> GridSummary:
