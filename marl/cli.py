@@ -154,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_NUM_THREADS,
         help=f"torch CPU threads, 0: torch's default ({DEFAULT_NUM_THREADS}: the small networks run fastest on one)",
     )
+    runtime.add_argument(
+        "--flush-denormals",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help='flush subnormal floats to zero on the CPU (torch.set_flush_denormal; README "Performance")',
+    )
 
     train = commands.add_parser("train", parents=[runtime], help="train a model into a new run folder")
     train.set_defaults(handler=train_command)
@@ -242,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if getattr(args, "num_threads", 0) > 0:
             th.set_num_threads(args.num_threads)
+        if getattr(args, "flush_denormals", False) and not th.set_flush_denormal(True):
+            raise ValueError("--flush-denormals: this CPU cannot flush subnormal floats to zero")
         return args.handler(args)
     except (ValueError, TypeError, OSError) as error:
         print(f"marl: error: {' '.join(str(error).split())}", file=sys.stderr)

@@ -18,8 +18,16 @@ import numpy as np
 import pytest
 
 from marl.bench.aggregate import COLLABORATIVE_FILE
-from marl.bench.plan import load_plan
-from marl.bench.records import RUNS_COLUMNS, RUNS_FILE, SUMMARY_FILE, GridSummary, read_run_rows
+from marl.bench.plan import RunSpec, load_plan
+from marl.bench.records import (
+    RUNS_COLUMNS,
+    RUNS_FILE,
+    SUMMARY_FILE,
+    Attempt,
+    GridSummary,
+    append_run_row,
+    read_run_rows,
+)
 from marl.bench.report import REPORT_FILE
 from marl.bench.run_state import RunState, find_run_folder, inspect_run
 from marl.bench.runner import INTERRUPTED, LOG_FILE, wait_with_usage
@@ -114,7 +122,9 @@ def test_each_process_gets_its_own_peak_memory_and_cpu_time():
 
 def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     results, out = tmp_path / "results", tmp_path / "docs" / "results.md"
-    assert main(["bench", "--profile", "smoke", "--results", str(results), "--jobs", "2", "--only", "drqn"]) == 0
+    args = ["--profile", "smoke", "--results", str(results), "--jobs", "2", "--only", "drqn", "--flush-denormals"]
+    assert main(["bench", *args]) == 0
+    assert {row["flush_denormals"] for row in read_run_rows(results)} == {"1"}
     plan = load_plan(results)
     for run_id in ("drqn/spread-1/seed0", "drqn_tree/spread-1/seed0"):
         spec = plan.run(run_id)
@@ -122,6 +132,7 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
     text = out.read_text()
     assert "**Table 3: DRQN**" in text and "| spread-1 | 1.2k |" in text and "DRQN+tree" in text
+    assert "runs with flushed denormals" in text and " 1 of 1 |" in text
     data = json.loads((results / REPORT_FILE).read_text())
     assert data["methods"]["spread-1/drqn/tree"]["seeds"] == [0]
     assert "spread-1" in data["random_policy"]
@@ -130,6 +141,21 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
     # The single-agent runs have no collaborative-controller evaluation: nothing to evaluate, no error.
     assert collaborative.main(["--results", str(results)]) == 0
     assert not (results / COLLABORATIVE_FILE).exists()
+
+
+def test_a_runs_csv_from_before_a_column_existed_gets_it_on_the_next_append(tmp_path):
+    spec = RunSpec("qmix/spread-3/seed0", "qmix", "none", "spread-3", 0, 1200, 600, 5, 600)
+    old_columns = [column for column in RUNS_COLUMNS if column != "flush_denormals"]
+    with (tmp_path / RUNS_FILE).open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=old_columns)
+        writer.writeheader()
+        first = Attempt(spec, "new", 0, "t0").row(jobs=1)
+        writer.writerow({key: value for key, value in first.items() if key in old_columns})
+    append_run_row(tmp_path, Attempt(spec, "resume", 600, "t1", flush_denormals=True), jobs=1)
+    header = next(csv.reader((tmp_path / RUNS_FILE).open()))
+    assert header == list(RUNS_COLUMNS)
+    rows = read_run_rows(tmp_path)
+    assert [(row["action"], row["flush_denormals"]) for row in rows] == [("new", ""), ("resume", "1")]
 
 
 def test_concurrent_invocations_keep_each_others_summary_records(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from marl import IQL, QMIX, VDN, MultiAgentAlgorithm, evaluate
@@ -446,6 +447,17 @@ def test_bad_input_exits_non_zero_with_one_line(tmp_path, capsys, argv, status, 
     assert len(err.strip().splitlines()) == 1, err
     assert err.startswith("marl: error: ") and needle in err
     assert not (tmp_path / "logs").exists()  # a rejected run leaves no folder behind
+
+
+def test_flush_denormals_flushes_subnormal_floats_in_the_process(tmp_path):
+    subnormal = th.tensor([1e-40])
+    assert float(subnormal * 2) > 0
+    try:
+        main(["eval", str(tmp_path / "missing"), "--flush-denormals"])  # the flag acts before the command runs
+        assert float(subnormal * 2) == 0.0
+    finally:
+        th.set_flush_denormal(False)
+    assert float(subnormal * 2) > 0
 
 
 def test_python_m_marl_help():

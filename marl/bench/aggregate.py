@@ -48,6 +48,7 @@ class RunData:
     :param steps_trained: Env steps those processes trained.
     :param complete: Whether it reached its budget.
     :param peak_rss_mb: The highest peak resident memory of its processes (MiB), ``None`` when not recorded.
+    :param flushed_denormals: Whether any of those processes ran with ``--flush-denormals``.
     """
 
     spec: RunSpec
@@ -58,6 +59,7 @@ class RunData:
     steps_trained: int
     complete: bool
     peak_rss_mb: float | None = None
+    flushed_denormals: bool = False
 
     def column_curve(self, column: str) -> RunCurve | None:
         """:return: A ``progress.csv`` column against env steps (rows where it is logged), or ``None``."""
@@ -88,6 +90,7 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
     cpu: dict[str, float | None] = {}
     steps: dict[str, int] = {}
     peak: dict[str, float] = {}
+    flushed: set[str] = set()
     for row in read_run_rows(results):
         run_id, trained = row["run_id"], int(row["end_step"]) - int(row["start_step"])
         if trained <= 0:
@@ -101,6 +104,8 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
         steps[run_id] = steps.get(run_id, 0) + trained
         if row.get("peak_rss_mb"):  # absent from an older runs.csv
             peak[run_id] = max(peak.get(run_id, 0.0), float(row["peak_rss_mb"]))
+        if row.get("flush_denormals") == "1":
+            flushed.add(run_id)
     runs = {}
     for spec in plan.runs:
         folder = find_run_folder(results / spec.root, spec.task)
@@ -116,7 +121,8 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
         )
         progress = read_progress(folder) if (folder / "progress.csv").is_file() else {}
         i = spec.run_id
-        runs[i] = RunData(spec, curve, progress, wall.get(i), cpu.get(i), steps.get(i, 0), complete, peak.get(i))
+        cost = (wall.get(i), cpu.get(i), steps.get(i, 0))
+        runs[i] = RunData(spec, curve, progress, *cost, complete, peak.get(i), flushed_denormals=i in flushed)
     return runs
 
 

@@ -51,6 +51,12 @@ def add_commands(commands: Any) -> None:
     bench.add_argument("--only", nargs="+", default=(), metavar="TEXT", help="runs whose id contains any TEXT")
     bench.add_argument("--no-ablations", action="store_true", help="only the main grid")
     bench.add_argument("--budget", type=int, help="override the profile's steps per run (use a fresh --results)")
+    bench.add_argument(
+        "--flush-denormals",
+        action="store_true",
+        dest="runs_flush_denormals",  # for the runs' processes, not this one (see marl.cli.main)
+        help="start every marl train with --flush-denormals (recorded per process in runs.csv)",
+    )
 
     report = commands.add_parser("report", help="write the report of a marl bench results folder")
     report.set_defaults(handler=report_command)
@@ -102,7 +108,8 @@ def bench_command(args: argparse.Namespace) -> int:
                 note = f" (removes {state.stale}, which has no checkpoint)"
             print(f"  {state.action:8s} {spec.run_id}{note}")
             if state.action == NEW:
-                print(f"           python -m marl {' '.join(spec.train_args(results))} --num-threads 1")
+                flush = " --flush-denormals" if args.runs_flush_denormals else ""
+                print(f"           python -m marl {' '.join(spec.train_args(results))} --num-threads 1{flush}")
         return 0
     summary = GridSummary.load(results, plan)
     invocation: dict[str, Any] = {"started_at": now(), "pid": os.getpid(), "jobs": jobs, "wall_s": 0.0}
@@ -110,6 +117,8 @@ def bench_command(args: argparse.Namespace) -> int:
     invocation |= {"only": list(args.only), "cpus": os.cpu_count(), "load_at_start": round(os.getloadavg()[0], 2)}
     if args.backend != "local":
         invocation["backend"] = args.backend
+    if args.runs_flush_denormals:
+        invocation["flush_denormals"] = True
     summary.invocations.append(invocation)
     start = time.perf_counter()
 
@@ -122,7 +131,15 @@ def bench_command(args: argparse.Namespace) -> int:
 
     status = 0
     try:
-        attempts = run_grid(todo, results, jobs, args.backend, args.ray_address, on_finish=record)
+        attempts = run_grid(
+            todo,
+            results,
+            jobs,
+            args.backend,
+            args.ray_address,
+            on_finish=record,
+            flush_denormals=args.runs_flush_denormals,
+        )
         status = 1 if any(a.returncode != 0 for a in attempts) else 0
     except KeyboardInterrupt:
         status = INTERRUPTED

@@ -1,7 +1,7 @@
 """
 What a results folder records about its runs' processes: ``runs.csv`` (one row per ``marl train`` process:
-wall-clock, CPU time, peak memory, steps trained, exit status) and ``summary.json`` (the grid's wall-clock over all
-invocations of ``marl bench``).
+wall-clock, CPU time, peak memory, steps trained, exit status, whether it flushed subnormal floats) and
+``summary.json`` (the grid's wall-clock over all invocations of ``marl bench``).
 """
 
 from __future__ import annotations
@@ -9,8 +9,11 @@ from __future__ import annotations
 import csv
 import datetime
 import fcntl
+import io
 import json
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +23,8 @@ from sb3_ctx.common.files import write_atomically
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.json"
-SUMMARY_LOCK_FILE = ".summary.lock"
+#: Held while ``runs.csv`` or ``summary.json`` is written, by any harness process on the folder.
+RECORDS_LOCK_FILE = ".records.lock"
 RUNS_COLUMNS = (
     "run_id",
     "algo",
@@ -36,6 +40,7 @@ RUNS_COLUMNS = (
     "peak_rss_mb",
     "started_at",
     "jobs",
+    "flush_denormals",
 )
 
 
@@ -53,6 +58,7 @@ class Attempt:
     :param wall_s: Wall-clock seconds of the process.
     :param cpu_s: CPU seconds (user + system) of the process, which other load on the machine does not inflate.
     :param peak_rss_mb: The process's peak resident memory, MiB.
+    :param flush_denormals: Whether it ran with ``--flush-denormals``.
     """
 
     spec: RunSpec
@@ -64,6 +70,7 @@ class Attempt:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     peak_rss_mb: float = 0.0
+    flush_denormals: bool = False
 
     def row(self, jobs: int) -> dict[str, Any]:
         """:return: Its ``runs.csv`` row."""
@@ -83,20 +90,43 @@ class Attempt:
             "peak_rss_mb": f"{self.peak_rss_mb:.0f}",
             "started_at": self.started_at,
             "jobs": jobs,
+            "flush_denormals": int(self.flush_denormals),
         }
 
 
+@contextmanager
+def records_lock(results: Path) -> Iterator[None]:
+    """Hold the folder's records lock (:data:`RECORDS_LOCK_FILE`) for the block."""
+    with (results / RECORDS_LOCK_FILE).open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 def append_run_row(results: Path, attempt: Attempt, jobs: int) -> None:
-    """Append one attempt to ``runs.csv`` (with the header when the file is new)."""
+    """
+    Append one attempt to ``runs.csv`` (with the header when the file is new). A file written before some of
+    :data:`RUNS_COLUMNS` existed is first rewritten with them (empty in its older rows); columns it has that are
+    no longer written stay, empty in the new rows.
+    """
     path = results / RUNS_FILE
-    new = not path.is_file()
-    # An existing file keeps its own columns, so that its rows stay aligned.
-    columns = RUNS_COLUMNS if new else next(csv.reader(path.open()))
-    with path.open("a", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=columns, extrasaction="ignore")
-        if new:
-            writer.writeheader()
-        writer.writerow(attempt.row(jobs))
+    with records_lock(results):
+        rows = read_run_rows(results)
+        columns = list(RUNS_COLUMNS) if not path.is_file() else next(csv.reader(path.open()))
+        missing = [column for column in RUNS_COLUMNS if column not in columns]
+        if missing or not path.is_file():
+            columns += missing
+
+            def rewrite(handle: Any) -> None:
+                text = io.TextIOWrapper(handle, newline="")
+                writer = csv.DictWriter(text, fieldnames=columns, restval="")
+                writer.writeheader()
+                writer.writerows(rows)
+                text.flush()
+                text.detach()
+
+            write_atomically(path, rewrite)
+        with path.open("a", newline="") as file:
+            csv.DictWriter(file, fieldnames=columns, extrasaction="ignore", restval="").writerow(attempt.row(jobs))
 
 
 def read_run_rows(results: str | os.PathLike[str]) -> list[dict[str, str]]:
@@ -144,8 +174,7 @@ class GridSummary:
         ``started_at`` and ``pid``), the one with the longer wall-clock is kept.
         """
         path = results / SUMMARY_FILE
-        with (results / SUMMARY_LOCK_FILE).open("w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
+        with records_lock(results):
             on_disk = json.loads(path.read_text()).get("invocations", []) if path.is_file() else []
             newest: dict[tuple[Any, Any], dict[str, Any]] = {}
             for invocation in [*on_disk, *self.invocations]:

@@ -150,10 +150,12 @@ def threshold_table(report: Report, rows: Sequence[dict[str, Any]]) -> str:
 def wall_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
     """
     :return: Markdown and rows of wall-clock and CPU seconds per 1k steps, prompted / plain ratios, and, where
-        ``runs.csv`` records it, the peak memory of a run's processes (mean ± std over seeds).
+        ``runs.csv`` records it, the peak memory of a run's processes (mean ± std over seeds); where some run
+        flushed subnormal floats (``marl bench --flush-denormals``), how many of each method's did.
     """
     rows, lines = [], []
     with_memory = any(run.peak_rss_mb is not None for run in report.runs.values())
+    with_flushing = any(run.flushed_denormals for run in report.runs.values())
     for task, algo, prompt in report.methods:
         row: dict[str, Any] = {"task": task, "algo": algo, "prompt": prompt}
         cells = [task, method_label(algo, prompt)]
@@ -167,10 +169,14 @@ def wall_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
         if with_memory:
             row["peak_rss_mb"] = mean_std(np.array([r.peak_rss_mb for r in runs if r.peak_rss_mb is not None]))
             cells.append(format_mean_std(row["peak_rss_mb"], digits=0))
+        if with_flushing:
+            row["flushed_denormals"] = sum(run.flushed_denormals for run in runs)
+            cells.append(f"{row['flushed_denormals']} of {len(runs)}")
         rows.append(row)
         lines.append(cells)
     header = ["task", "method", "wall-clock s / 1k steps", "overhead (wall)", "CPU s / 1k steps", "overhead (CPU)"]
     header += ["peak memory (MB)"] if with_memory else []
+    header += ["runs with flushed denormals"] if with_flushing else []
     return markdown_table(header, lines), rows
 
 

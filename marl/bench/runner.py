@@ -52,7 +52,9 @@ def steps_done(spec: RunSpec, results: Path) -> int:
     return 0 if checkpoint is None else checkpoint.timesteps
 
 
-def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> Attempt | None:
+def train_run(
+    spec: RunSpec, results: Path, raise_if_killed: bool = False, flush_denormals: bool = False
+) -> Attempt | None:
     """
     Bring one run to its budget: once any earlier process of the run has ended, inspect its folder (so that a
     retried task resumes from the newest checkpoint, as a rerun of the grid does), then start or resume it as its
@@ -63,6 +65,7 @@ def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> At
     :param spec: The run.
     :param results: The results folder (absolute).
     :param raise_if_killed: Raise :class:`RunKilled` when the process dies of a signal (a Ray retry).
+    :param flush_denormals: Run it with ``--flush-denormals`` (README "Performance").
     :return: The process's attempt record, ``None`` when the run was complete already.
     """
     root = results / spec.root
@@ -78,7 +81,8 @@ def train_run(spec: RunSpec, results: Path, raise_if_killed: bool = False) -> At
             shutil.rmtree(state.stale)  # it has no checkpoint: nothing in it can be continued
         args = ["train", "--resume", str(state.folder)] if state.action == RESUME else spec.train_args(results)
         command = [sys.executable, "-m", "marl", *args, "--num-threads", "1"]
-        attempt = Attempt(spec, state.action, state.steps, now())
+        command += ["--flush-denormals"] if flush_denormals else []
+        attempt = Attempt(spec, state.action, state.steps, now(), flush_denormals=flush_denormals)
         steps = f" from step {state.steps}" if state.steps else ""
         print(f"start: {spec.run_id} ({state.action}{steps})", flush=True)
         start = time.perf_counter()
@@ -118,6 +122,7 @@ def run_grid(
     ray_address: str | None = None,
     on_finish: Callable[[Attempt], None] | None = None,
     echo: Callable[[str], None] = print,
+    flush_denormals: bool = False,
 ) -> list[Attempt]:
     """
     Run up to ``jobs`` runs side by side until all are done; Ctrl-C (or SIGTERM) stops every run cleanly (each
@@ -130,11 +135,14 @@ def run_grid(
     :param ray_address: Ray backend: the cluster; ``None``: a local Ray instance.
     :param on_finish: Called with each finished attempt (after its row is in ``runs.csv``).
     :param echo: Where progress lines go.
+    :param flush_denormals: Run every ``marl train`` with ``--flush-denormals``.
     :return: The attempts, in the order they finished.
     :raises KeyboardInterrupt: After the runs were stopped.
     """
     finished: list[Attempt] = []
-    train = functools.partial(train_run, results=results, raise_if_killed=backend == "ray")
+    train = functools.partial(
+        train_run, results=results, raise_if_killed=backend == "ray", flush_denormals=flush_denormals
+    )
     tasks = run_tasks(train, todo, backend, jobs, ray_address, retry_exceptions=(RunKilled,))
     try:
         for _, attempt in tasks:
