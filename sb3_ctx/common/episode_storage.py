@@ -198,11 +198,21 @@ class EpisodeStorage:
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any]) -> EpisodeStorage:
-        """Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states)."""
+        """
+        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states). An array that
+        fills the storage and that ``data`` owns outright (not a view, as ``np.load`` gives them) is taken over
+        rather than copied, so loading a full replay holds it once in memory, not twice.
+        """
         storage = cls(*data["shape"], state_from_obs=bool(data.get("state_from_obs", False)))
         size = len(data["lengths"])
         names = ["obs", "actions", "rewards", "terminated", "lengths"] + ([] if storage.state_from_obs else ["state"])
         for name in names:
-            getattr(storage, name)[:size] = data[name]
+            attribute = "_state" if name == "state" else name
+            target, saved = getattr(storage, attribute), data[name]
+            owned = isinstance(saved, np.ndarray) and saved.base is None and saved.flags.writeable
+            if owned and saved.shape == target.shape and saved.dtype == target.dtype and saved.flags.c_contiguous:
+                setattr(storage, attribute, saved)
+            else:
+                target[:size] = saved
         storage.n_added = int(data["n_added"])
         return storage
