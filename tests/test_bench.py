@@ -152,7 +152,7 @@ def test_a_runs_csv_from_before_a_column_existed_gets_it_on_the_next_append(tmp_
         first = Attempt(spec, "new", 0, "t0").row(jobs=1)
         writer.writerow({key: value for key, value in first.items() if key in old_columns})
     append_run_row(tmp_path, Attempt(spec, "resume", 600, "t1", flush_denormals=True), jobs=1)
-    header = next(csv.reader((tmp_path / RUNS_FILE).open()))
+    header = (tmp_path / RUNS_FILE).read_text().splitlines()[0].split(",")
     assert header == list(RUNS_COLUMNS)
     rows = read_run_rows(tmp_path)
     assert [(row["action"], row["flush_denormals"]) for row in rows] == [("new", ""), ("resume", "1")]

@@ -110,10 +110,14 @@ def append_run_row(results: Path, attempt: Attempt, jobs: int) -> None:
     """
     path = results / RUNS_FILE
     with records_lock(results):
-        rows = read_run_rows(results)
-        columns = list(RUNS_COLUMNS) if not path.is_file() else next(csv.reader(path.open()))
+        columns: list[str] = []
+        rows: list[dict[str, str]] = []
+        if path.is_file():
+            with path.open(newline="") as file:
+                reader = csv.DictReader(file)
+                columns, rows = list(reader.fieldnames or []), list(reader)
         missing = [column for column in RUNS_COLUMNS if column not in columns]
-        if missing or not path.is_file():
+        if missing:  # a new file, or one from before some columns existed
             columns += missing
 
             def rewrite(handle: Any) -> None:
