@@ -621,7 +621,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
                 data = {name: archive[name] for name in archive.files}
             data["shape"] = tuple(int(v) for v in data["shape"])
             data["n_added"] = int(data["n_added"])
-            storage = EpisodeStorage.from_state_dict(data)
+            storage = EpisodeStorage.from_state_dict(data, copy=False)  # the loaded arrays, held once
         except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not a replay buffer saved by marl: {error}") from error
         expected = (self.episode_limit, self.n_agents, self.obs_dim, self.state_dim)

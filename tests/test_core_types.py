@@ -142,9 +142,10 @@ def test_storage_state_dict_round_trip():
     np.testing.assert_array_equal(restored.obs, storage.obs)
     np.testing.assert_array_equal(restored.lengths, storage.lengths)
     assert not np.shares_memory(restored.obs, storage.obs)
-    # Arrays of a full buffer that the dict owns (as np.load gives them) are taken over, not copied.
+    # Without copying, the arrays of a full buffer are taken over (as loading a replay file does).
     owned = {name: value.copy() if isinstance(value, np.ndarray) else value for name, value in data.items()}
-    adopted = EpisodeStorage.from_state_dict(owned)
+    assert not np.shares_memory(EpisodeStorage.from_state_dict(owned).obs, owned["obs"])
+    adopted = EpisodeStorage.from_state_dict(owned, copy=False)
     assert all(getattr(adopted, name) is owned[name] for name in ("obs", "actions", "rewards", "lengths"))
     assert adopted.state is owned["state"] and adopted.n_added == 4
     np.testing.assert_array_equal(adopted.batch(np.array([0, 2])).obs, storage.batch(np.array([0, 2])).obs)

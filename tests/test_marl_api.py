@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,6 +195,31 @@ def test_replay_buffer_round_trip_and_resume(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="bad.npz"):
         resumed.load_replay_buffer(tmp_path / "bad.npz")
+
+
+def _peak_resident_kib(reset: bool = False) -> int:
+    """:return: This process's peak resident memory (VmHWM), after resetting it to the current one if asked."""
+    if reset:
+        Path("/proc/self/clear_refs").write_text("5")
+    status = Path("/proc/self/status").read_text().splitlines()
+    return int(next(line for line in status if line.startswith("VmHWM")).split()[1])
+
+
+@pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="needs Linux's resettable peak memory")
+def test_loading_a_full_replay_holds_it_once_in_memory(tmp_path):
+    model = IQL(TASK, seed=0, **{**FAST, "buffer_size": 8000})
+    episode = model.episode_storage
+    full = EpisodeStorage(8000, episode.max_length, episode.n_agents, episode.obs_dim, episode.state_dim, True)
+    full.obs[:] = np.random.default_rng(0).standard_normal(full.obs.shape)
+    full.n_added = 8000
+    model.episode_storage = full
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    size_kib = sum(array.nbytes for array in (full.obs, full.actions, full.rewards, full.lengths)) // 1024
+    before = _peak_resident_kib(reset=True)
+    model.load_replay_buffer(tmp_path / "buffer.pkl")
+    grown = _peak_resident_kib() - before
+    np.testing.assert_array_equal(model.episode_storage.obs, full.obs)
+    assert grown < 1.5 * size_kib  # copying the loaded arrays into the storage made it twice the size
 
 
 # ---- SB3 callbacks and logger ------------------------------------------------------------------------

@@ -197,11 +197,13 @@ class EpisodeStorage:
         return data
 
     @classmethod
-    def from_state_dict(cls, data: dict[str, Any]) -> EpisodeStorage:
+    def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
         """
-        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states). An array that
-        fills the storage and that ``data`` owns outright (not a view, as ``np.load`` gives them) is taken over
-        rather than copied, so loading a full replay holds it once in memory, not twice.
+        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states).
+
+        :param data: What :meth:`state_dict` returned, or its arrays as loaded from a file.
+        :param copy: Copy the arrays. ``False`` (for arrays nothing else uses, such as freshly loaded ones): an
+            array that fills the storage is taken over instead, so a full replay is held once in memory, not twice.
         """
         storage = cls(*data["shape"], state_from_obs=bool(data.get("state_from_obs", False)))
         size = len(data["lengths"])
@@ -209,8 +211,8 @@ class EpisodeStorage:
         for name in names:
             attribute = "_state" if name == "state" else name
             target, saved = getattr(storage, attribute), data[name]
-            owned = isinstance(saved, np.ndarray) and saved.base is None and saved.flags.writeable
-            if owned and saved.shape == target.shape and saved.dtype == target.dtype and saved.flags.c_contiguous:
+            fits = isinstance(saved, np.ndarray) and saved.shape == target.shape and saved.dtype == target.dtype
+            if not copy and fits and saved.flags.writeable and saved.flags.c_contiguous:
                 setattr(storage, attribute, saved)
             else:
                 target[:size] = saved
