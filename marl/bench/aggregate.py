@@ -48,7 +48,8 @@ class RunData:
     :param steps_trained: Env steps those processes trained.
     :param complete: Whether it reached its budget.
     :param peak_rss_mb: The highest peak resident memory of its processes (MiB), ``None`` when not recorded.
-    :param flushed_denormals: Whether any of those processes ran with ``--flush-denormals``.
+    :param flushed_denormals: Whether any of its processes (one that kept no steps too) ran with
+        ``--flush-denormals``.
     """
 
     spec: RunSpec
@@ -93,6 +94,8 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
     flushed: set[str] = set()
     for row in read_run_rows(results):
         run_id, trained = row["run_id"], int(row["end_step"]) - int(row["start_step"])
+        if row.get("flush_denormals") == "1":
+            flushed.add(run_id)
         if trained <= 0:
             # An attempt that kept no steps (killed before its first checkpoint, then run again from the
             # start) is not part of what the run's steps cost.
@@ -104,8 +107,6 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
         steps[run_id] = steps.get(run_id, 0) + trained
         if row.get("peak_rss_mb"):  # absent from an older runs.csv
             peak[run_id] = max(peak.get(run_id, 0.0), float(row["peak_rss_mb"]))
-        if row.get("flush_denormals") == "1":
-            flushed.add(run_id)
     runs = {}
     for spec in plan.runs:
         folder = find_run_folder(results / spec.root, spec.task)
