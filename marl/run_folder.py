@@ -13,11 +13,14 @@ from __future__ import annotations
 
 import copy
 import csv
+import errno
 import os
 import re
+import shutil
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
@@ -38,6 +41,8 @@ PROGRESS_FILE = "progress.csv"
 EVALUATIONS_FILE = "evaluations.npz"
 FINAL_MODEL_FILE = "model.zip"
 BEST_MODEL_FILE = "best_model.zip"
+#: Free disk a resume point leaves beside its replay buffer (it is skipped where there is not room for both).
+DISK_RESERVE_BYTES = 512 * 2**20
 CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_PREFIX = "rl_model"
 #: The progress.csv column that orders rows in time (written by every dump of the multi-agent learners).
@@ -353,15 +358,40 @@ class RunCheckpointCallback(BaseCallback):
             print(f"Saving model checkpoint to {model_path}")
 
     def save_resume_point(self) -> None:
-        """Write the training state and the replay buffer now (at a loop boundary); delete the older ones."""
+        """
+        Write the training state and the replay buffer now (at a loop boundary); delete the older ones.
+
+        Where the disk lacks room for the buffer (its size and :data:`DISK_RESERVE_BYTES`), or fills while it is
+        written, this resume point is skipped with a warning and training goes on: the older one stays.
+        """
         steps = self.model.num_timesteps
+        self._due = False
+        needed = self.model.episode_storage.saved_nbytes + DISK_RESERVE_BYTES  # type: ignore[attr-defined]
+        free = shutil.disk_usage(self.folder).free
+        if free < needed:
+            self._warn_skipped(steps, f"{free / 2**30:.1f} GiB free, {needed / 2**30:.1f} GiB needed")
+            return
         callbacks = {name: callback_state(callback) for name, callback in self._tracked.items()}
         # The learners are ResumableTraining; SB3's callback typing only knows BaseAlgorithm.
         state_path = training_state_path(self.folder, steps)
-        self.model.save_training_state(state_path, {"callbacks": callbacks})  # type: ignore[attr-defined]
-        self.model.save_replay_buffer(checkpoint_paths(self.folder, steps)[1])  # type: ignore[attr-defined]
+        try:
+            self.model.save_training_state(state_path, {"callbacks": callbacks})  # type: ignore[attr-defined]
+            self.model.save_replay_buffer(checkpoint_paths(self.folder, steps)[1])  # type: ignore[attr-defined]
+        except OSError as error:
+            if error.errno != errno.ENOSPC:
+                raise
+            state_path.unlink(missing_ok=True)  # without its buffer it resumes nothing
+            self._warn_skipped(steps, str(error))
+            return
         prune_replay_buffers(self.folder, keep=steps)
-        self._due = False
+
+    def _warn_skipped(self, steps: int, reason: str) -> None:
+        older = latest_checkpoint(self.folder)
+        fallback = f"the newest is at step {older.timesteps}" if older is not None else "there is none"
+        warnings.warn(
+            f"No resume point at step {steps} in {self.folder} (disk: {reason}); {fallback}. Training goes on.",
+            stacklevel=2,
+        )
 
     @contextmanager
     def deferring_interrupts(self) -> Iterator[None]:
@@ -382,18 +412,25 @@ class RunCheckpointCallback(BaseCallback):
             signal.signal(signal.SIGINT, previous)
 
 
-def prune_replay_buffers(folder: str | os.PathLike[str], keep: int) -> None:
+def prune_replay_buffers(folder: str | os.PathLike[str], keep: int | None) -> int:
     """
     Delete the run's checkpointed replay buffers and training states except those saved at ``keep`` steps.
+    The checkpointed models stay.
 
     :param folder: The run folder.
-    :param keep: Timesteps of the checkpoint to keep.
+    :param keep: Timesteps of the checkpoint to keep; ``None``: delete them all (a complete run needs none).
+    :return: Bytes freed.
     """
     directory = Path(folder) / CHECKPOINT_DIR
-    for steps in _checkpoint_steps(directory, _BUFFER_CHECKPOINT) - {keep}:
-        checkpoint_paths(folder, steps)[1].unlink(missing_ok=True)
-    for steps in _checkpoint_steps(directory, _TRAINING_STATE_CHECKPOINT) - {keep}:
-        training_state_path(folder, steps).unlink(missing_ok=True)
+    files = [checkpoint_paths(folder, steps)[1] for steps in _checkpoint_steps(directory, _BUFFER_CHECKPOINT)]
+    files += [training_state_path(folder, steps) for steps in _checkpoint_steps(directory, _TRAINING_STATE_CHECKPOINT)]
+    freed = 0
+    for path in files:
+        if keep is not None and path in (checkpoint_paths(folder, keep)[1], training_state_path(folder, keep)):
+            continue
+        freed += path.stat().st_size
+        path.unlink()
+    return freed
 
 
 class EpisodeCountCallback(BaseCallback):

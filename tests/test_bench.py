@@ -51,12 +51,20 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert all(float(row["cpu_s"]) > 0 and float(row["peak_rss_mb"]) > 100 for row in rows)
     summary = json.loads((results / SUMMARY_FILE).read_text())
     assert summary["runs_complete"] == 3 and summary["total_wall_s"] > 0
+    # A complete run keeps its checkpointed models, not its resume points (without --keep-replays).
+    for checkpoints in results.glob("raw/*/spread-3/seed0/*/checkpoints"):
+        assert sorted(path.name for path in checkpoints.iterdir()) == [
+            "rl_model_1200_steps.zip",
+            "rl_model_600_steps.zip",
+        ]
+    assert "complete; deleted its resume point" in capsys.readouterr().out
 
     capsys.readouterr()
     assert main(["bench", *args]) == 0  # everything is complete: nothing runs
     assert "3 complete, 0 to run" in capsys.readouterr().out
     # A run whose evaluations reach the budget stays complete without its model (committed result sets keep
-    # only config.yml, progress.csv and evaluations.npz); one whose evaluations stop short is resumed.
+    # only config.yml, progress.csv and evaluations.npz); one whose evaluations stop short has no resume point
+    # left (the complete run's was deleted), so it starts over.
     plan = load_plan(results)
     spec = plan.run("qmix/spread-3/seed0")
     folder = find_run_folder(results / spec.root, spec.task)
@@ -64,7 +72,7 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert inspect_run(spec, results) == RunState("complete", folder, 1200)
     evaluations = dict(np.load(folder / "evaluations.npz"))
     np.savez(folder / "evaluations.npz", **{key: value[:-1] for key, value in evaluations.items()})
-    assert inspect_run(spec, results) == RunState("resume", folder, 1200)
+    assert inspect_run(spec, results) == RunState("new", stale=folder)
 
     assert main(["report", str(results), "--out", str(out)]) == 0
     assert json.loads((results / REPORT_FILE).read_text())["runs_used"] == 2  # complete runs only
@@ -102,6 +110,14 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert main(["report", str(results), "--out", str(out), "--partial"]) == 0
     assert "## Collaborative controller" in out.read_text()
     assert (out.parent / "smoke_collaborative.png").stat().st_size > 1000
+
+
+def test_keep_replays_keeps_a_complete_runs_last_resume_point(tmp_path):
+    results = tmp_path / "results"
+    assert main(["bench", "--profile", "smoke", "--results", str(results), "--only", "iql/", "--keep-replays"]) == 0
+    spec = load_plan(results).run("iql/spread-3/seed0")
+    checkpoint = latest_checkpoint(find_run_folder(results / spec.root, spec.task))
+    assert checkpoint.timesteps == 1200 and checkpoint.training_state is not None
 
 
 def test_each_process_gets_its_own_peak_memory_and_cpu_time():

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import copy
+import errno
 import io
 import os
 import pickle
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,7 +21,13 @@ import torch as th
 
 from marl import IQL, QMIX
 from marl.cli import main as run
-from marl.run_folder import EVALUATIONS_FILE, FINAL_MODEL_FILE, latest_checkpoint
+from marl.run_folder import (
+    DISK_RESERVE_BYTES,
+    EVALUATIONS_FILE,
+    FINAL_MODEL_FILE,
+    RunCheckpointCallback,
+    latest_checkpoint,
+)
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.resume import _TrainingStatePickler, global_rng_state, set_global_rng_state
 from sb3_ctx.drqn import DRQN, PromptedDRQN
@@ -126,6 +134,41 @@ def test_mct2_callback_state_is_what_it_resumes_from():
     resumed._on_training_start()  # restores instead of starting anew (it needs no model for that)
     assert (resumed._builds, resumed._seen_episodes, list(resumed._ratios)) == (3, 17, [0.5, 1.0])
     assert resumed._rng.random() == copy.deepcopy(state["_rng"]).random()
+
+
+def _checkpointing_iql(folder: Path) -> tuple[IQL, RunCheckpointCallback]:
+    model = IQL("spread-3", seed=0, n_envs=2, batch_size=4, hidden_dim=8, buffer_size=50, env_backend="mpe2")
+    model.learn(100)
+    callback = RunCheckpointCallback(folder, save_freq=1)
+    callback.init_callback(model)
+    return model, callback
+
+
+def test_a_resume_point_without_room_on_the_disk_is_skipped_and_the_older_one_kept(tmp_path, monkeypatch):
+    model, callback = _checkpointing_iql(tmp_path)
+    callback.save_resume_point()
+    assert latest_checkpoint(tmp_path).timesteps == 100
+    model.learn(100, reset_num_timesteps=False)
+    room = model.episode_storage.saved_nbytes + DISK_RESERVE_BYTES
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(10 * room, 9 * room, room - 1))
+    with pytest.warns(UserWarning, match=r"No resume point at step 200 .* the newest is at step 100"):
+        callback.save_resume_point()
+    assert latest_checkpoint(tmp_path).timesteps == 100 and not callback._due
+
+
+def test_a_disk_that_fills_while_a_resume_point_is_written_leaves_no_half_of_it(tmp_path, monkeypatch):
+    model, callback = _checkpointing_iql(tmp_path)
+
+    def full_disk(path):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(model, "save_replay_buffer", full_disk)
+    with pytest.warns(UserWarning, match=r"No resume point at step 100 .*No space left.* there is none"):
+        callback.save_resume_point()
+    assert latest_checkpoint(tmp_path) is None and not list((tmp_path / "checkpoints").iterdir())
+    monkeypatch.setattr(model, "save_replay_buffer", lambda path: (_ for _ in ()).throw(PermissionError(path)))
+    with pytest.raises(PermissionError):  # other errors are not the disk's room: they stop the run
+        callback.save_resume_point()
 
 
 # ---- a real process, killed -------------------------------------------------------------------------------------

@@ -57,6 +57,11 @@ def add_commands(commands: Any) -> None:
         dest="runs_flush_denormals",  # for the runs' processes, not this one (see marl.cli.main)
         help="start every marl train with --flush-denormals (recorded per process in runs.csv)",
     )
+    bench.add_argument(
+        "--keep-replays",
+        action="store_true",
+        help="keep a complete run's last replay buffer and training state (default: delete them; models stay)",
+    )
 
     report = commands.add_parser("report", help="write the report of a marl bench results folder")
     report.set_defaults(handler=report_command)
@@ -139,6 +144,7 @@ def bench_command(args: argparse.Namespace) -> int:
             args.ray_address,
             on_finish=record,
             flush_denormals=args.runs_flush_denormals,
+            keep_replays=args.keep_replays,
         )
         status = 1 if any(a.returncode != 0 for a in attempts) else 0
     except KeyboardInterrupt:

@@ -23,7 +23,7 @@ from marl.bench.backends import run_tasks
 from marl.bench.plan import RunSpec
 from marl.bench.records import Attempt, append_run_row, now
 from marl.bench.run_state import COMPLETE, RESUME, find_run_folder, inspect_run, is_complete
-from marl.run_folder import latest_checkpoint
+from marl.run_folder import latest_checkpoint, prune_replay_buffers
 
 #: Where ``marl train`` runs: the zoo config paths of a plan (``zoo_configs/<algo>.yml``) are relative to it.
 REPO_ROOT = Path(marl.__file__).resolve().parent.parent
@@ -123,6 +123,7 @@ def run_grid(
     on_finish: Callable[[Attempt], None] | None = None,
     echo: Callable[[str], None] = print,
     flush_denormals: bool = False,
+    keep_replays: bool = False,
 ) -> list[Attempt]:
     """
     Run up to ``jobs`` runs side by side until all are done; Ctrl-C (or SIGTERM) stops every run cleanly (each
@@ -136,12 +137,17 @@ def run_grid(
     :param on_finish: Called with each finished attempt (after its row is in ``runs.csv``).
     :param echo: Where progress lines go.
     :param flush_denormals: Run every ``marl train`` with ``--flush-denormals``.
+    :param keep_replays: Keep a complete run's last resume point (replay buffer and training state, 7.8 GB at
+        spread-50); by default it is deleted once the run is complete (its checkpointed models stay).
     :return: The attempts, in the order they finished.
     :raises KeyboardInterrupt: After the runs were stopped.
     """
     finished: list[Attempt] = []
     train = functools.partial(
-        train_run, results=results, raise_if_killed=backend == "ray", flush_denormals=flush_denormals
+        train_run,
+        results=results,
+        raise_if_killed=backend == "ray",
+        flush_denormals=flush_denormals,
     )
     tasks = run_tasks(train, todo, backend, jobs, ray_address, retry_exceptions=(RunKilled,))
     try:
@@ -155,12 +161,21 @@ def run_grid(
                 f"[{len(finished)}/{len(todo)}] {status}: {attempt.spec.run_id} in {attempt.wall_s:.0f} s "
                 f"(steps {attempt.start_step} -> {attempt.end_step})"
             )
+            if attempt.end_step >= attempt.spec.budget and not keep_replays:
+                _discard_resume_points(attempt.spec, results, echo)
             if on_finish is not None:
                 on_finish(attempt)
     except KeyboardInterrupt:
         echo("interrupted: the runs were stopped; each saved a checkpoint to resume from")
         raise
     return finished
+
+
+def _discard_resume_points(spec: RunSpec, results: Path, echo: Callable[[str], None]) -> None:
+    folder = find_run_folder(results / spec.root, spec.task)
+    freed = 0 if folder is None else prune_replay_buffers(folder, keep=None)
+    if freed:
+        echo(f"{spec.run_id}: complete; deleted its resume point ({freed / 2**20:.0f} MiB), kept its models")
 
 
 @dataclass

@@ -196,6 +196,11 @@ class EpisodeStorage:
             data["state"] = self._state[:size]
         return data
 
+    @property
+    def saved_nbytes(self) -> int:
+        """Bytes of the arrays that :meth:`state_dict` hands out: about the size of the saved replay buffer."""
+        return sum(value.nbytes for value in self.state_dict().values() if isinstance(value, np.ndarray))
+
     @classmethod
     def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
         """
