@@ -69,8 +69,7 @@ def one_step(model: MultiAgentAlgorithm, batch: Any, flush: bool, count: bool) -
     if count:
         # Counted in a separate, untimed pass over the same batch (the hooks cost more than the step).
         with counting_saved_tensors(counts):
-            terms = learner.compute_td(batch)
-            loss = (((terms.chosen - terms.targets) * terms.mask) ** 2).sum()
+            loss = learner.compute_td(batch).loss()[0]
         loss.backward()
         counts["gradients"] = sum(subnormal_count(param.grad) for param in learner.params if param.grad is not None)
         learner.optimizer.zero_grad(set_to_none=True)

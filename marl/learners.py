@@ -53,6 +53,16 @@ class TDTerms:
     targets: th.Tensor
     mask: th.Tensor
 
+    def loss(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """
+        The mean squared TD error over the real transitions.
+
+        :return: The loss, the masked TD errors and the number of real transitions (at least 1).
+        """
+        td_error = (self.chosen - self.targets) * self.mask
+        n_real = self.mask.sum().clamp(min=1.0)
+        return (td_error**2).sum() / n_real, td_error, n_real
+
 
 class QLearner:
     """
@@ -168,9 +178,7 @@ class QLearner:
             # Statistics of the real (unpadded) sampled rewards, updated before use, as epymarl does.
             self.reward_rms.update(batch.rewards[batch.filled].astype(np.float64))
         terms = self.compute_td(batch)
-        td_error = (terms.chosen - terms.targets) * terms.mask
-        n_real = terms.mask.sum().clamp(min=1.0)
-        loss = (td_error**2).sum() / n_real
+        loss, td_error, n_real = terms.loss()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = nn.utils.clip_grad_norm_(self.params, self.max_grad_norm)
