@@ -404,6 +404,8 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
     if args.algo is None or args.env is None:
         raise ValueError("marl train needs --algo and --env (or --resume FOLDER)")
     conf = Path(args.conf) if args.conf is not None else default_conf_path(args.algo)
+    # The shipped config is recorded by its place in the package, so config.yml names no path of this machine.
+    conf_name = args.conf if args.conf is not None else conf.relative_to(ZOO_CONFIG_DIR.parent.parent).as_posix()
     params = parse_params(args.params or [])
     prompt = args.prompt or PROMPT_NONE
     hyperparameters, n_timesteps = run_hyperparameters(args.algo, args.env, prompt, conf, params)
@@ -423,7 +425,7 @@ def resolve_run_config(args: argparse.Namespace) -> RunConfig:
         save_freq=DEFAULT_SAVE_FREQ if args.save_freq is None else args.save_freq,
         device=args.device or DEFAULT_DEVICE,
         hyperparameters=hyperparameters,
-        conf=str(conf),
+        conf=conf_name,
         params=params,
     )
 

@@ -95,6 +95,7 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
         200,
     )
     assert config["hyperparameters"]["batch_size"] == 4 and config["hyperparameters"]["hidden_dim"] == 8
+    assert config["conf"] == f"sb3_ctx/zoo_configs/{algo}.yml"  # the shipped config, by its place in the package
     # The prompt config is recorded (in full) only for prompted runs; for plain ones it is not used.
     assert ("prompt_config" in config["hyperparameters"]) == (prompt != "none")
     if prompt != "none":

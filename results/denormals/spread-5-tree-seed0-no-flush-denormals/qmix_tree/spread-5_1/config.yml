@@ -61,7 +61,7 @@ hyperparameters:
     switch_distance: cosine
     switch_quantile: 0.9
     preset: paper
-conf: /work/main/sb3_ctx/zoo_configs/qmix.yml
+conf: sb3_ctx/zoo_configs/qmix.yml
 params:
   n_envs: 8
   env_backend: vector

@@ -58,7 +58,7 @@ hyperparameters:
     prompt_style: prefix
     route_ranking: return
     preset: paper
-conf: /work/main/sb3_ctx/zoo_configs/qmix.yml
+conf: sb3_ctx/zoo_configs/qmix.yml
 params:
   prompt_config:
     preset: paper

@@ -28,5 +28,5 @@ hyperparameters:
   max_grad_norm: 10.0
   mixing_embed_dim: 32
   hypernet_hidden_dim: 64
-conf: /work/main/sb3_ctx/zoo_configs/qmix.yml
+conf: sb3_ctx/zoo_configs/qmix.yml
 params: {}

@@ -60,7 +60,7 @@ hyperparameters:
     switch_distance: cosine
     switch_quantile: 0.9
     preset: paper
-conf: /work/main/sb3_ctx/zoo_configs/qmix.yml
+conf: sb3_ctx/zoo_configs/qmix.yml
 params:
   prompt_config:
     preset: paper
