@@ -595,11 +595,13 @@ def run_training(
             model.save(model_path)
             model.save_replay_buffer(buffer_path)
             prune_replay_buffers(folder, keep=model.num_timesteps)
-        print(
-            f"marl: interrupted at step {model.num_timesteps}; saved {model_path}; "
-            f"continue with: marl train --resume {folder}",
-            file=sys.stderr,
+        resumable = latest_checkpoint(folder)  # older than this step where the disk had no room (a warning said so)
+        advice = (
+            "no resume point to continue from"
+            if resumable is None
+            else f"continue from step {resumable.timesteps} with: marl train --resume {folder}"
         )
+        print(f"marl: interrupted at step {model.num_timesteps}; saved {model_path}; {advice}", file=sys.stderr)
         return INTERRUPTED
     finally:
         model.logger.close()

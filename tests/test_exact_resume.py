@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import errno
 import io
@@ -181,23 +182,29 @@ def _train_argv(root: Path, algo: str, env: str, prompt: str, params: list[str])
     return [*argv, "--params", *params]
 
 
-def _signal_after_a_checkpoint(argv: list[str], folder: Path, signum: int = signal.SIGKILL) -> int:
-    """Start ``marl train`` in a process, send it ``signum`` once it has a checkpoint; :return: its exit status."""
+def _signal_after_a_checkpoint(
+    argv: list[str], folder: Path, signum: int = signal.SIGKILL, stderr: Path | None = None
+) -> int:
+    """
+    Start ``marl train`` in a process, send it ``signum`` once it has a checkpoint; :return: its exit status.
+    ``stderr``: a file for the process's standard error.
+    """
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    process = subprocess.Popen([sys.executable, "-m", "marl", *argv], cwd=ROOT, env=env)
-    try:
-        deadline = time.monotonic() + 120
-        while (latest_checkpoint(folder) is None or latest_checkpoint(folder).training_state is None) and (
-            process.poll() is None and time.monotonic() < deadline
-        ):
-            time.sleep(0.01)
-        assert process.poll() is None, "the run ended before it could be stopped; give it more steps"
-        os.kill(process.pid, signum)
-        return process.wait(timeout=120)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+    with stderr.open("w") if stderr is not None else contextlib.nullcontext() as error_file:
+        process = subprocess.Popen([sys.executable, "-m", "marl", *argv], cwd=ROOT, env=env, stderr=error_file)
+        try:
+            deadline = time.monotonic() + 120
+            while (latest_checkpoint(folder) is None or latest_checkpoint(folder).training_state is None) and (
+                process.poll() is None and time.monotonic() < deadline
+            ):
+                time.sleep(0.01)
+            assert process.poll() is None, "the run ended before it could be stopped; give it more steps"
+            os.kill(process.pid, signum)
+            return process.wait(timeout=120)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
 
 
 def _assert_same_results(folder: Path, whole: Path, algo: str, prompt: str) -> None:
@@ -246,9 +253,12 @@ def test_ctrl_c_checkpoints_at_the_next_boundary_and_resumes_exactly(tmp_path, c
     assert run(_train_argv(tmp_path / "whole", "iql", "spread-3", "none", params)) == 0
     whole, folder = (tmp_path / name / "iql" / "spread-3_1" for name in ("whole", "stopped"))
     argv = _train_argv(tmp_path / "stopped", "iql", "spread-3", "none", params)
-    assert _signal_after_a_checkpoint(argv, folder, signal.SIGINT) == 130
+    assert _signal_after_a_checkpoint(argv, folder, signal.SIGINT, stderr=tmp_path / "stderr.txt") == 130
     checkpoint = latest_checkpoint(folder)
     assert checkpoint.training_state is not None and checkpoint.timesteps % 25 == 0  # episodes end at boundaries
+    assert (
+        f"continue from step {checkpoint.timesteps} with: marl train --resume" in (tmp_path / "stderr.txt").read_text()
+    )
     capsys.readouterr()
     assert run(["train", "--resume", str(folder)]) == 0
     assert "approximately" not in capsys.readouterr().out
