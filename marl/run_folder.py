@@ -361,12 +361,12 @@ class RunCheckpointCallback(BaseCallback):
         """
         Write the training state and the replay buffer now (at a loop boundary); delete the older ones.
 
-        Where the disk lacks room for the buffer (its size and :data:`DISK_RESERVE_BYTES`), or fills while it is
-        written, this resume point is skipped with a warning and training goes on: the older one stays.
+        Where the disk lacks room for the buffer (its size when full and :data:`DISK_RESERVE_BYTES`), or fills while
+        it is written, this resume point is skipped with a warning and training goes on: the older one stays.
         """
         steps = self.model.num_timesteps
         self._due = False
-        needed = self.model.episode_storage.saved_nbytes + DISK_RESERVE_BYTES  # type: ignore[attr-defined]
+        needed = self.model.episode_storage.nbytes + DISK_RESERVE_BYTES  # type: ignore[attr-defined]
         free = shutil.disk_usage(self.folder).free
         if free < needed:
             self._warn_skipped(steps, f"{free / 2**30:.1f} GiB free, {needed / 2**30:.1f} GiB needed")
@@ -428,8 +428,12 @@ def prune_replay_buffers(folder: str | os.PathLike[str], keep: int | None) -> in
     for path in files:
         if keep is not None and path in (checkpoint_paths(folder, keep)[1], training_state_path(folder, keep)):
             continue
-        freed += path.stat().st_size
-        path.unlink()
+        try:
+            size = path.stat().st_size
+            path.unlink()
+        except FileNotFoundError:  # removed meanwhile
+            continue
+        freed += size
     return freed
 
 

@@ -52,14 +52,15 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     summary = json.loads((results / SUMMARY_FILE).read_text())
     assert summary["runs_complete"] == 3 and summary["total_wall_s"] > 0
     # A complete run keeps its checkpointed models, not its resume points (without --keep-replays).
-    for checkpoints in results.glob("raw/*/spread-3/seed0/*/checkpoints"):
+    folders = sorted((results / "raw").rglob("checkpoints"))
+    assert len(folders) == 3
+    for checkpoints in folders:
         assert sorted(path.name for path in checkpoints.iterdir()) == [
             "rl_model_1200_steps.zip",
             "rl_model_600_steps.zip",
         ]
     assert "complete; deleted its resume point" in capsys.readouterr().out
 
-    capsys.readouterr()
     assert main(["bench", *args]) == 0  # everything is complete: nothing runs
     assert "3 complete, 0 to run" in capsys.readouterr().out
     # A run whose evaluations reach the budget stays complete without its model (committed result sets keep

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -150,14 +151,16 @@ def test_a_resume_point_without_room_on_the_disk_is_skipped_and_the_older_one_ke
     callback.save_resume_point()
     assert latest_checkpoint(tmp_path).timesteps == 100
     model.learn(100, reset_num_timesteps=False)
-    room = model.episode_storage.saved_nbytes + DISK_RESERVE_BYTES
-    monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(10 * room, 9 * room, room - 1))
+    room = model.episode_storage.nbytes + DISK_RESERVE_BYTES
+    monkeypatch.setattr(
+        shutil, "disk_usage", lambda path: SimpleNamespace(total=10 * room, used=9 * room, free=room - 1)
+    )
     with pytest.warns(UserWarning, match=r"No resume point at step 200 .* the newest is at step 100"):
         callback.save_resume_point()
     assert latest_checkpoint(tmp_path).timesteps == 100 and not callback._due
 
 
-def test_a_disk_that_fills_while_a_resume_point_is_written_leaves_no_half_of_it(tmp_path, monkeypatch):
+def test_a_disk_that_fills_while_a_resume_point_is_written_leaves_no_lone_training_state(tmp_path, monkeypatch):
     model, callback = _checkpointing_iql(tmp_path)
 
     def full_disk(path):

@@ -152,7 +152,8 @@ def bench_command(args: argparse.Namespace) -> int:
     record()
     print(
         f"grid {profile.name}: {summary.runs_complete}/{len(plan.runs)} runs complete; this invocation "
-        f"{invocation['wall_s']:.0f} s, all invocations {summary.total_wall_s:.0f} s; see {results / SUMMARY_FILE}"
+        f"{invocation['wall_s']:.0f} s, all invocations {summary.total_wall_s:.0f} s; "
+        f"see {Path(args.results) / SUMMARY_FILE}"
     )
     return status
 

@@ -197,9 +197,10 @@ class EpisodeStorage:
         return data
 
     @property
-    def saved_nbytes(self) -> int:
-        """Bytes of the arrays that :meth:`state_dict` hands out: about the size of the saved replay buffer."""
-        return sum(value.nbytes for value in self.state_dict().values() if isinstance(value, np.ndarray))
+    def nbytes(self) -> int:
+        """Bytes of the storage's arrays: about the size of a saved full buffer (a bound for a partly filled one)."""
+        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths)
+        return sum(array.nbytes for array in arrays if array is not None)
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
