@@ -424,9 +424,10 @@ def prune_replay_buffers(folder: str | os.PathLike[str], keep: int | None) -> in
     directory = Path(folder) / CHECKPOINT_DIR
     files = [checkpoint_paths(folder, steps)[1] for steps in _checkpoint_steps(directory, _BUFFER_CHECKPOINT)]
     files += [training_state_path(folder, steps) for steps in _checkpoint_steps(directory, _TRAINING_STATE_CHECKPOINT)]
+    kept = set() if keep is None else {checkpoint_paths(folder, keep)[1], training_state_path(folder, keep)}
     freed = 0
     for path in files:
-        if keep is not None and path in (checkpoint_paths(folder, keep)[1], training_state_path(folder, keep)):
+        if path in kept:
             continue
         try:
             size = path.stat().st_size

@@ -144,10 +144,7 @@ def run_grid(
     """
     finished: list[Attempt] = []
     train = functools.partial(
-        train_run,
-        results=results,
-        raise_if_killed=backend == "ray",
-        flush_denormals=flush_denormals,
+        train_run, results=results, raise_if_killed=backend == "ray", flush_denormals=flush_denormals
     )
     tasks = run_tasks(train, todo, backend, jobs, ray_address, retry_exceptions=(RunKilled,))
     try:
