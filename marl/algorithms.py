@@ -450,10 +450,12 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         observation: np.ndarray,
         state: tuple[np.ndarray, np.ndarray] | None = None,
         episode_start: np.ndarray | bool | None = None,
-        deterministic: bool = True,
+        deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """
         Decentralised actions: each agent from its own observation, last action and recurrent state.
+
+        As in SB3, actions explore unless ``deterministic=True`` (what ``marl eval`` and :func:`evaluate` use).
 
         :param observation: ``[n_agents, obs_dim]`` for one env or ``[n_envs, n_agents, obs_dim]``.
         :param state: What the previous call returned (``None`` at the start of an episode): the GRU states
@@ -461,7 +463,13 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         :param episode_start: ``[n_envs]`` booleans (or one bool): clear the state of those envs first.
         :param deterministic: Greedy actions; otherwise epsilon-greedy at the current exploration rate.
         :return: Actions ``[(n_envs,) n_agents]`` and the next state.
+        :raises ValueError: An observation of another shape, or the whole ``(obs, state, infos)`` of a reset.
         """
+        if isinstance(observation, tuple):
+            raise ValueError(
+                "predict() got a tuple instead of the observations: pass obs alone from `obs, state, infos = "
+                "env.reset()` (or from env.step)"
+            )
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 2
         batched = obs[None] if single else obs
@@ -528,15 +536,15 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "optim_eps": self.optim_eps,
         }
 
-    def save(self, path: str | os.PathLike[str]) -> None:
+    def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:
         """
-        Save hyperparameters (JSON) and network/optimiser state dicts in one zip, written atomically.
+        Save hyperparameters (JSON) and network/optimiser state dicts in one zip, written atomically to a path.
 
         The replay buffer is not included (see :meth:`save_replay_buffer`).
 
-        :param path: Target file; ``.zip`` is appended when it has no suffix (as SB3 does).
+        :param path: Target file; ``.zip`` is appended when it has no suffix (as SB3 does). Or, as in SB3, an
+            open binary file (e.g. ``io.BytesIO``), written from its current position.
         """
-        path = with_default_suffix(path, ".zip")
         data = {
             "algorithm": type(self).__name__,
             "format_version": SAVE_FORMAT_VERSION,
@@ -557,18 +565,22 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
                 archive.writestr("data.json", json.dumps(data, indent=2))
                 archive.writestr("state.pt", weights.getvalue())
 
-        write_atomically(path, write)
+        if isinstance(path, (str, os.PathLike)):
+            write_atomically(with_default_suffix(path, ".zip"), write)
+        else:
+            write(path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], device: th.device | str = "cpu") -> Self:
+    def load(cls, path: str | os.PathLike[str] | io.BufferedIOBase, device: th.device | str = "cpu") -> Self:
         """
         Rebuild a model saved by :meth:`save`.
 
-        :param path: The zip (``.zip`` may be omitted).
+        :param path: The zip (``.zip`` may be omitted), or an open binary file holding one (as in SB3).
         :param device: Torch device to load onto.
         :return: The model, with its counters, networks, targets and optimiser restored.
         """
-        path = _existing(path, ".zip")
+        if isinstance(path, (str, os.PathLike)):
+            path = _existing(path, ".zip")
         try:
             with zipfile.ZipFile(path) as archive:
                 data = json.loads(archive.read("data.json"))

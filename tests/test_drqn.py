@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from gymnasium.wrappers import TimeLimit
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import (
     BaseCallback,
@@ -23,6 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
 from sb3_ctx.drqn import DRQN, EpisodeSequenceBuffer, GruQPolicy, MaskVelocityWrapper, MlpGruPolicy, PromptedDRQN
@@ -95,6 +98,60 @@ def test_env_first_positional_and_keyword_forms():
     assert MlpGruPolicy is GruQPolicy and DRQN.policy_aliases == {"MlpGruPolicy": GruQPolicy}
 
 
+@pytest.mark.parametrize(
+    ("args", "kwargs"),
+    [
+        (("MlpGruPolicy", ENV_ID), {}),  # SB3's order
+        ((GruQPolicy, ENV_ID), {}),
+        (("MlpGruPolicy",), dict(env=ENV_ID)),
+        ((ENV_ID, "MlpGruPolicy"), {}),
+        ((), dict(env=ENV_ID, policy=GruQPolicy)),
+    ],
+)
+def test_policy_first_as_in_sb3_builds_the_same_model(args, kwargs):
+    ours = DRQN(ENV_ID, **FAST).policy.state_dict()
+    model = DRQN(*args, **kwargs, **FAST)
+    assert model.env.observation_space.shape == (2,)
+    assert all(th.equal(value, ours[name]) for name, value in model.policy.state_dict().items())
+
+
+def test_policy_and_env_given_twice_or_misnamed():
+    with pytest.raises(TypeError, match="got env twice"):
+        DRQN(ENV_ID, env=ENV_ID, **FAST)
+    with pytest.raises(TypeError, match="got policy twice"):
+        DRQN("MlpGruPolicy", ENV_ID, policy="MlpGruPolicy", **FAST)
+    # "MlpPolicy" is no policy of DRQN's, so it is read as the env and the env as the policy: the error says so.
+    with pytest.raises(ValueError, match=r"Unknown policy 'CartPoleNoVel-v1'.*DRQN\(policy, env\)"):
+        DRQN("MlpPolicy", ENV_ID, **FAST)
+
+
+def test_predict_names_a_gym_reset_tuple():
+    model = DRQN(ENV_ID, **FAST)
+    with pytest.raises(ValueError, match=r"\(obs, info\).*vec_env.reset\(\)"):
+        model.predict(gym.make(ENV_ID).reset(seed=0))
+
+
+def test_time_limit_wrapper_without_spec_gives_the_episode_limit():
+    env = DummyVecEnv([lambda: TimeLimit(MaskVelocityWrapper(CartPoleEnv()), 123)])
+    assert DRQN("MlpGruPolicy", env, **FAST).replay_buffer_kwargs["max_episode_length"] == 123
+
+
+def test_more_envs_than_target_update_interval_warns_and_updates_every_step():
+    with pytest.warns(UserWarning, match=r"target_update_interval \(4 > 2\)"):
+        model = DRQN(make_vec_env(ENV_ID, n_envs=4), **{**FAST, "target_update_interval": 2})
+    model.set_logger(configure(None, []))
+    with th.no_grad():
+        model.q_net.embed.weight.add_(1.0)
+    model._on_step()
+    assert th.equal(model.q_net.embed.weight, model.q_net_target.embed.weight)
+
+
+def test_optimize_memory_usage_false_only():
+    assert DRQN(ENV_ID, optimize_memory_usage=False, **FAST).optimize_memory_usage is False
+    with pytest.raises(ValueError, match="optimize_memory_usage=True.*stores each observation once"):
+        DRQN(ENV_ID, optimize_memory_usage=True, **FAST)
+
+
 def test_policy_kwargs_set_hidden_width():
     assert DRQN(ENV_ID, policy_kwargs=dict(hidden_dim=16), **FAST).policy.hidden_dim == 16
     assert DRQN(ENV_ID, policy_kwargs=dict(net_arch=[8]), **FAST).q_net.hidden_dim == 8
@@ -116,7 +173,7 @@ def test_unsupported_spaces_are_refused(env_id, match):
     [
         (dict(gamma=1.5), "gamma"),
         (dict(batch_size=0), "batch_size"),
-        (dict(tau=0.0), "tau"),
+        (dict(tau=-0.1), "tau"),
         (dict(loss="l1"), "loss"),
         (dict(sequence_length=0), "sequence_length"),
         (dict(exploration_final_eps=2.0), "exploration_final_eps"),
@@ -318,7 +375,7 @@ def test_training_is_skipped_until_an_episode_has_finished():
     assert model.replay_buffer.n_episodes == 1 and model._n_updates == 1
 
 
-@pytest.mark.parametrize("tau", [1.0, 0.25])
+@pytest.mark.parametrize("tau", [1.0, 0.25, 0.0])  # 0.0 freezes the target network, as in SB3
 def test_target_network_update_every_interval(tau):
     model = DRQN(ENV_ID, **{**FAST, "target_update_interval": 3, "tau": tau})
     model.set_logger(configure(None, []))
@@ -392,7 +449,8 @@ def test_two_envs_have_one_state_each():
     assert model._rollout_state.shape == (2, model.policy.hidden_dim)
     assert not np.allclose(model._rollout_state[0], model._rollout_state[1])
     assert model.replay_buffer.n_episodes > 0 and model._n_updates > 0
-    with pytest.raises(ValueError, match="n_envs=2"):
+    # The error names the fix, in the API and on the marl command line.
+    with pytest.raises(ValueError, match=r"n_envs=2.*train_freq=500.*--params train_freq:500 gradient_steps:2"):
         DRQN(env, **{**FAST, "train_freq": (1, "episode")})
 
 

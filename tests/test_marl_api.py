@@ -123,14 +123,14 @@ def test_the_replay_stores_the_state_once_and_trains_as_with_stored_states():
 def test_predict_shapes_state_and_episode_start():
     model = QMIX(TASK, seed=0, hidden_dim=16)
     obs = make_task(TASK).reset(seed=0)[0]
-    action, (hidden, last) = model.predict(obs)
+    action, (hidden, last) = model.predict(obs, deterministic=True)
     assert action.shape == (3,) and hidden.shape == (3, 16) and np.array_equal(last, action)
     batch = np.stack([obs, obs])
-    actions, (hidden2, _) = model.predict(batch, episode_start=np.array([True, True]))
+    actions, (hidden2, _) = model.predict(batch, episode_start=np.array([True, True]), deterministic=True)
     assert actions.shape == (2, 3) and hidden2.shape == (2, 3, 16)
     np.testing.assert_array_equal(actions[0], action)
     # episode_start clears a carried state: same action as from scratch.
-    restarted, _ = model.predict(obs, state=(hidden + 5.0, last), episode_start=True)
+    restarted, _ = model.predict(obs, state=(hidden + 5.0, last), episode_start=True, deterministic=True)
     np.testing.assert_array_equal(restarted, action)
     with pytest.raises(ValueError, match="observation must have shape"):
         model.predict(np.zeros((3, 17)))
@@ -315,7 +315,7 @@ def test_evaluate_is_greedy_and_reproducible():
     obs, _, _ = env.reset(seed=5)
     state, total, done = None, 0.0, False
     while not done:
-        action, state = model.predict(obs, state=state)
+        action, state = model.predict(obs, state=state, deterministic=True)
         obs, _, reward, terminated, truncated, _ = env.step(action)
         total, done = total + reward, terminated or truncated
     assert total == pytest.approx(returns[0], rel=1e-5)

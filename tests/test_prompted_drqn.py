@@ -1,8 +1,13 @@
 """PromptedDRQN: the predictor drives training episodes, SB3 seams, save/load, learning."""
 
+import io
+import json
+import zipfile
+
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3.common.callbacks import (
     BaseCallback,
     CallbackList,
@@ -17,6 +22,7 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.drqn.prompted_drqn import PromptedDRQN
 from sb3_ctx.envs.demo import random_task_returns
+from sb3_ctx.prompting.switch import SwitchCalibration
 
 FAST_PROMPT = {
     "warmup_episodes": 4,
@@ -106,6 +112,56 @@ def test_save_load_predicts_identically_and_keeps_learning(prompt, tmp_path):
     )
     loaded.learn(100, reset_num_timesteps=False)
     assert loaded.num_timesteps == 500
+
+
+def test_parameters_are_tensors_and_the_rest_of_the_prompter_is_pickled(tmp_path):
+    model = make_model("pool")
+    model.learn(400)
+    params = model.get_parameters()
+    assert set(params) == {"policy", "policy.optimizer", "prompter", "prompter.optimizer"}
+    assert params["prompter"] and all(isinstance(value, th.Tensor) for value in params["prompter"].values())
+    # SB3's round trip: every tensor of the non-optimiser objects perturbed, set back with exact_match.
+    perturbed = {
+        name: state if "optim" in name else {key: th.rand_like(value) for key, value in state.items()}
+        for name, state in params.items()
+    }
+    model.set_parameters(perturbed, exact_match=True)
+    for key, value in model.get_parameters()["prompter"].items():
+        assert th.equal(value, perturbed["prompter"][key])
+    with pytest.raises(ValueError, match="do not match"):
+        model.set_parameters({"policy": perturbed["policy"]}, exact_match=True)
+    # The switch's calibration and the trained flag travel in the pickled data, not as parameters.
+    obs_dim = model.prompter.obs_dim
+    model.prompter.switch.calibration = SwitchCalibration(np.full(obs_dim, 2.0), 0.5)
+    model.save(tmp_path / "pdrqn.zip")
+    loaded = PromptedDRQN.load(tmp_path / "pdrqn.zip", device="cpu")
+    assert loaded.prompter.predictor_trained and loaded.prompter.switch.calibration.threshold == 0.5
+    np.testing.assert_array_equal(loaded.prompter.switch.calibration.feature_scale, np.full(obs_dim, 2.0))
+    for key, value in loaded.get_parameters()["prompter"].items():
+        assert th.equal(value, perturbed["prompter"][key])
+
+
+def test_models_saved_with_the_whole_prompter_state_still_load(tmp_path):
+    model = make_model("pool")
+    model.learn(400)
+    model.save(tmp_path / "new.zip")
+    # The earlier layout: the prompter's whole state_dict as its one torch entry, nothing else of it.
+    whole = io.BytesIO()
+    th.save(model.prompter.state_dict(), whole)
+    with zipfile.ZipFile(tmp_path / "new.zip") as new, zipfile.ZipFile(tmp_path / "old.zip", "w") as old:
+        for name in new.namelist():
+            if name == "prompter.pth":
+                old.writestr(name, whole.getvalue())
+            elif name == "data":
+                data = json.loads(new.read(name))
+                del data["_prompter_extras"]
+                old.writestr(name, json.dumps(data))
+            elif name != "prompter.optimizer.pth":
+                old.writestr(name, new.read(name))
+    loaded = PromptedDRQN.load(tmp_path / "old.zip", device="cpu")
+    assert loaded.prompter.predictor_trained
+    for key, value in loaded.get_parameters()["prompter"].items():
+        assert th.equal(value, model.get_parameters()["prompter"][key])
 
 
 def test_sb3_callbacks_work_unchanged(tmp_path):

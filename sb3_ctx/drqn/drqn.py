@@ -6,11 +6,14 @@ import io
 import os
 import pathlib
 import pickle
+import warnings
 import zipfile
+from collections.abc import Iterable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium.wrappers import TimeLimit
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
@@ -49,20 +52,27 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
 
     Defaults follow epymarl's recurrent Q-learners (SPEC "Defaults") where they apply to one agent.
 
-    :param env: The environment to learn from (a gymnasium id is made with ``gym.make``); ``None`` only for loading.
-    :param policy: The policy, ``"MlpGruPolicy"`` or a subclass of :class:`GruQPolicy`.
+    The env and the policy come first, in either order: ``DRQN("MlpGruPolicy", "spread-1")`` (SB3's order)
+    and ``DRQN("spread-1")`` build the same model; a first argument that names a registered policy (or is a
+    policy class) is the policy, anything else the env. By keyword, ``env=`` and ``policy=``.
+
+    :param env_or_policy: The env, or the policy in SB3's order (positional only).
+    :param policy_or_env: The policy, or the env in SB3's order (positional only).
     :param learning_rate: Adam learning rate, or a schedule of the remaining progress (5e-4, epymarl).
     :param buffer_size: Replay capacity in transitions; the buffer keeps ``buffer_size // max_episode_length``
         episodes (the default holds 5000 episodes of 25 steps, SPEC).
     :param learning_starts: Steps of random actions before learning starts.
     :param batch_size: Sequences per gradient step (32, SPEC).
-    :param tau: Polyak coefficient of the target update (1.0: hard copy).
+    :param tau: Polyak coefficient of the target update (1.0: hard copy; 0.0 freezes the target network at its
+        initial weights, as in SB3's DQN).
     :param gamma: Discount factor.
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple (or list) like ``(1, "episode")``.
     :param gradient_steps: Gradient steps after each rollout (``-1``: as many as env steps collected).
     :param replay_buffer_class: :class:`EpisodeSequenceBuffer` or a subclass.
     :param replay_buffer_kwargs: Extra arguments of the buffer (``max_episode_length`` when the env has no
         time limit, ``burn_in``, ``handle_timeout_termination``); ``sequence_length`` is set here instead.
+    :param optimize_memory_usage: Must be False (SB3's default): the episode buffer stores each observation once
+        already, so SB3's memory-saving replay buffer has nothing to save.
     :param target_update_interval: Update the target network every this many env steps.
     :param exploration_fraction: Fraction of the training run over which epsilon decays.
     :param exploration_initial_eps: Initial epsilon.
@@ -78,6 +88,9 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param seed: Seed of the random generators.
     :param device: Torch device (``"auto"``: CUDA when available).
     :param _init_setup_model: Whether to build the networks and the buffer now (``load`` passes False).
+    :param env: The environment to learn from, by keyword (a gymnasium id is made with ``gym.make``); ``None``
+        only for loading.
+    :param policy: The policy by keyword, ``"MlpGruPolicy"`` (the default) or a subclass of :class:`GruQPolicy`.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpGruPolicy": GruQPolicy}
@@ -89,8 +102,9 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
 
     def __init__(
         self,
-        env: GymEnv | str | None,
-        policy: str | type[GruQPolicy] = "MlpGruPolicy",
+        env_or_policy: GymEnv | str | type[BasePolicy] | None = None,
+        policy_or_env: GymEnv | str | type[BasePolicy] | None = None,
+        /,
         learning_rate: float | Schedule = 5e-4,
         buffer_size: int = 125_000,
         learning_starts: int = 1_000,
@@ -101,6 +115,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         gradient_steps: int = 1,
         replay_buffer_class: type[EpisodeSequenceBuffer] = EpisodeSequenceBuffer,
         replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
         target_update_interval: int = 5_000,
         exploration_fraction: float = 0.1,
         exploration_initial_eps: float = 1.0,
@@ -116,8 +131,17 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
+        *,
+        env: GymEnv | str | None = None,
+        policy: str | type[BasePolicy] | None = None,
     ) -> None:
+        policy, env = self._policy_and_env(env_or_policy, policy_or_env, env=env, policy=policy)
         self._check_policy(policy)
+        if optimize_memory_usage:
+            raise ValueError(
+                "DRQN does not support optimize_memory_usage=True: its episode buffer stores each observation "
+                "once already (SB3's option shares next observations in a flat buffer); leave it False"
+            )
         if not (isinstance(replay_buffer_class, type) and issubclass(replay_buffer_class, EpisodeSequenceBuffer)):
             raise ValueError(
                 f"DRQN replay_buffer_class must be EpisodeSequenceBuffer or a subclass, got {replay_buffer_class!r}"
@@ -184,10 +208,36 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
             self._setup_model()
 
     @classmethod
+    def _names_policy(cls, value: Any) -> bool:
+        """Whether ``value`` is a registered policy alias or a policy class (not an env)."""
+        if isinstance(value, str):
+            return value in cls.policy_aliases
+        return isinstance(value, type) and issubclass(value, BasePolicy)
+
+    @classmethod
+    def _policy_and_env(
+        cls, first: Any, second: Any, env: GymEnv | str | None, policy: str | type[BasePolicy] | None
+    ) -> tuple[str | type[BasePolicy], GymEnv | str | None]:
+        """
+        The policy and the env from the two positional arguments (in SB3's order or ours) and the keywords.
+
+        :raises TypeError: The env or the policy given twice.
+        """
+        given_policy, given_env = (first, second) if cls._names_policy(first) else (second, first)
+        for name, positional, keyword in (("env", given_env, env), ("policy", given_policy, policy)):
+            if positional is not None and keyword is not None:
+                raise TypeError(f"{cls.__name__} got {name} twice: positionally and as {name}=")
+        policy = given_policy if given_policy is not None else policy
+        return ("MlpGruPolicy" if policy is None else policy), (given_env if given_env is not None else env)
+
+    @classmethod
     def _check_policy(cls, policy: str | type[BasePolicy]) -> None:
         if isinstance(policy, str):
             if policy not in cls.policy_aliases:
-                raise ValueError(f"Unknown policy {policy!r} for {cls.__name__}; valid: {sorted(cls.policy_aliases)}")
+                raise ValueError(
+                    f"Unknown policy {policy!r} for {cls.__name__}; valid: {sorted(cls.policy_aliases)} "
+                    f"(write {cls.__name__}(policy, env) as in SB3, or {cls.__name__}(env))"
+                )
         elif not (isinstance(policy, type) and issubclass(policy, GruQPolicy)):
             raise ValueError(f"{cls.__name__} needs a GruQPolicy (or subclass), got {policy!r}")
 
@@ -199,7 +249,20 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         self.replay_buffer_kwargs = kwargs
         super()._setup_model()
         if self.n_envs > 1 and self.train_freq.unit == TrainFrequencyUnit.EPISODE:  # type: ignore[union-attr]
-            raise ValueError(f"train_freq in episodes needs a single env, got n_envs={self.n_envs}; use steps")
+            steps = kwargs["max_episode_length"]
+            raise ValueError(
+                f"train_freq in episodes needs a single env, got n_envs={self.n_envs}: count it in steps of the "
+                f"vectorised env instead, e.g. train_freq={steps} (an update each time every env has played "
+                f"{steps} steps, one episode at most; gradient_steps={self.n_envs} keeps one update per episode), "
+                f"on the marl command line --params train_freq:{steps} gradient_steps:{self.n_envs}"
+            )
+        if self.n_envs > self.target_update_interval:
+            warnings.warn(
+                f"DRQN has more envs than its target_update_interval ({self.n_envs} > "
+                f"{self.target_update_interval}): the target network is updated after every call to env.step(), "
+                f"that is every {self.n_envs} env steps",
+                stacklevel=2,
+            )
         self.q_net = self.policy.q_net
         self.q_net_target = self.policy.q_net_target
         self.exploration_schedule = LinearSchedule(
@@ -207,15 +270,19 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         )
 
     def _env_episode_limit(self) -> int:
-        # The buffer pads episodes to this length; the env's TimeLimit tells it, or the env itself
-        # (the suite's single-agent tasks truncate themselves at their `episode_limit`).
-        spec = self.env.get_attr("spec")[0] if self.env is not None else None
-        limit = getattr(spec, "max_episode_steps", None)
-        if limit is None and self.env is not None and self.env.has_attr("episode_limit"):
-            limit = self.env.get_attr("episode_limit")[0]
+        # The buffer pads episodes to this length: the env's registered TimeLimit tells it, else a TimeLimit
+        # wrapper made by hand, else the env itself (the suite's single-agent tasks truncate themselves at
+        # their `episode_limit`).
+        limit = None
+        if self.env is not None:
+            limit = getattr(self.env.get_attr("spec")[0], "max_episode_steps", None)
+            if limit is None and self.env.env_is_wrapped(TimeLimit)[0]:
+                limit = self.env.get_attr("_max_episode_steps")[0]
+            if limit is None and self.env.has_attr("episode_limit"):
+                limit = self.env.get_attr("episode_limit")[0]
         if limit is None:
             raise ValueError(
-                "DRQN cannot tell the env's episode limit (no TimeLimit in its spec): pass "
+                "DRQN cannot tell the env's episode limit (no TimeLimit in its spec or its wrappers): pass "
                 "replay_buffer_kwargs={'max_episode_length': ...}"
             )
         return int(limit)
@@ -414,8 +481,8 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     def save(
         self,
         path: str | pathlib.Path | io.BufferedIOBase,
-        exclude: list[str] | None = None,
-        include: list[str] | None = None,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
     ) -> None:
         """
         SB3's ``save``, written to a temporary file and renamed, so a crash never leaves half a zip.
@@ -514,7 +581,7 @@ def _check_hyperparameters(**values: Any) -> None:
         "buffer_size": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
         "learning_starts": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
         "batch_size": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
-        "tau": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
+        "tau": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
         "gamma": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
         "gradient_steps": (lambda v: isinstance(v, int) and v >= -1, "an integer >= -1"),
         "target_update_interval": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),

@@ -30,6 +30,20 @@ def check_drqn_spaces(observation_space: spaces.Space, action_space: spaces.Spac
         raise ValueError(f"DRQN supports Discrete action spaces only, got {action_space!r}")
 
 
+def check_not_reset_tuple(observation: Any) -> None:
+    """
+    Refuse an ``(obs, info)`` pair where an observation is expected (SB3's check in ``predict``).
+
+    :param observation: What ``predict`` was given.
+    :raises ValueError: Naming the mix-up of gymnasium's API with SB3's VecEnv API.
+    """
+    if isinstance(observation, tuple) and len(observation) == 2 and isinstance(observation[1], dict):
+        raise ValueError(
+            "predict() got a tuple (obs, info) instead of an observation: this mixes gymnasium's API, "
+            "`obs, info = env.reset()`, with SB3's VecEnv API, `obs = vec_env.reset()`; pass the observation alone"
+        )
+
+
 class GruQPolicy(BasePolicy):
     """
     Policy of DRQN: an online and a target :class:`RecurrentQNetwork` (Linear -> ReLU -> GRU -> Linear).
@@ -144,7 +158,9 @@ class GruQPolicy(BasePolicy):
         :param episode_start: ``[n_envs]`` booleans; where True the state is reset to zero before acting.
         :param deterministic: Ignored: the policy is greedy (exploration is the algorithm's job).
         :return: Actions (``[n_envs]``, or a scalar array for a single observation) and states ``[n_envs, hidden_dim]``.
+        :raises ValueError: An ``(obs, info)`` tuple, as a gymnasium env's ``reset`` returns.
         """
+        check_not_reset_tuple(observation)
         if self.training:  # the check is cheaper than walking the modules at every env step
             self.set_training_mode(False)
         obs_tensor, vectorized = self.obs_to_tensor(observation)

@@ -2,19 +2,27 @@
 
 from __future__ import annotations
 
+import io
+import pathlib
+from collections.abc import Iterable
 from typing import Any, ClassVar
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, TensorDict
 
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.drqn.drqn import DRQN
 from sb3_ctx.drqn.policies import GruQPolicy
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+
+#: The prompter's torch state, as ``get_parameters`` names it (SB3's "optim" names are the optimisers').
+PROMPTER_PARAMETERS = {"prompter": "prompter.predictor.network", "prompter.optimizer": "prompter.predictor.optimizer"}
 
 
 class PromptedDRQN(DRQN):
@@ -29,8 +37,14 @@ class PromptedDRQN(DRQN):
     :class:`~sb3_ctx.common.callbacks.MCT2Callback` that ``learn`` installs beside the user's callbacks.
     ``predict`` and evaluation never use the predictor.
 
-    :param env: The environment (or its gymnasium id, e.g. ``"spread-1"``).
-    :param policy: The recurrent Q-policy (``"MlpGruPolicy"``).
+    Saved models keep the predictor's tensors with the other parameters (``get_parameters()["prompter"]`` are
+    its network's weights, ``["prompter.optimizer"]`` its optimiser's state) and the rest of the prompter's
+    state (whether the predictor is trained, the switch's calibration) with the pickled attributes; the routes
+    are rebuilt from the replay buffer.
+
+    :param env_or_policy: The environment (or its gymnasium id, e.g. ``"spread-1"``), or the policy in SB3's
+        order ``PromptedDRQN("MlpGruPolicy", "spread-1")``; ``env=`` and ``policy=`` by keyword (see :class:`DRQN`).
+    :param policy_or_env: The recurrent Q-policy (``"MlpGruPolicy"``), or the env in SB3's order.
     :param prompt: ``"tree"`` (MCT²) or ``"pool"``.
     :param prompt_config: :class:`PromptConfig` or a mapping of its fields; the paper's defaults when omitted.
     :param kwargs: Every other argument of :class:`DRQN`.
@@ -40,8 +54,9 @@ class PromptedDRQN(DRQN):
 
     def __init__(
         self,
-        env: GymEnv | str | None,
-        policy: str | type[GruQPolicy] = "MlpGruPolicy",
+        env_or_policy: GymEnv | str | type[GruQPolicy] | None = None,
+        policy_or_env: GymEnv | str | type[GruQPolicy] | None = None,
+        /,
         prompt: str = "tree",
         prompt_config: PromptConfig | dict[str, Any] | None = None,
         **kwargs: Any,
@@ -53,7 +68,9 @@ class PromptedDRQN(DRQN):
             prompt_config if isinstance(prompt_config, PromptConfig) else PromptConfig.from_dict(prompt_config)
         )
         self.prompter: ContextualPrompter | None = None
-        super().__init__(env, policy, **kwargs)
+        # The prompter's state that is not tensors, as of the last save (load brings it back to _setup_model).
+        self._prompter_extras: dict[str, Any] | None = None
+        super().__init__(env_or_policy, policy_or_env, **kwargs)
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -68,6 +85,9 @@ class PromptedDRQN(DRQN):
             device=self.device,
             seed=self.seed,
         )
+        if self._prompter_extras is not None:
+            self.prompter.predictor_trained = self._prompter_extras["predictor_trained"]
+            self.prompter.switch.calibration = self._prompter_extras["switch_calibration"]
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         # The MCT² lifecycle runs first, then the user's callbacks (SB3 wraps lists and adds the progress bar).
@@ -128,10 +148,71 @@ class PromptedDRQN(DRQN):
         self.prompter.observe(self._flat_obs(next_obs))
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """
+        DRQN's ``save``, with the prompter's state that is not tensors among the pickled attributes.
+
+        :param path: The zip file (``.zip`` is appended when it has no suffix) or an open file.
+        :param exclude: Attributes not to save, on top of the defaults.
+        :param include: Attributes to save that would be excluded.
+        """
+        assert self.prompter is not None
+        self._prompter_extras = {
+            "predictor_trained": self.prompter.predictor_trained,
+            "switch_calibration": self.prompter.switch.calibration,
+        }
+        super().save(path, exclude, include)
+
+    def get_parameters(self) -> dict[str, dict]:
+        """
+        SB3's ``get_parameters``: the policy's and the predictor's tensors, and their optimisers' states.
+
+        :return: Object names (``"policy"``, ``"policy.optimizer"``, ``"prompter"``, ``"prompter.optimizer"``)
+            to state dicts.
+        """
+        params = super().get_parameters()
+        for name, attribute in PROMPTER_PARAMETERS.items():
+            params[name] = params.pop(attribute)
+        return params
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | TensorDict,
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """
+        SB3's ``set_parameters``, for what :meth:`get_parameters` returns (or a saved zip).
+
+        :param load_path_or_dict: A saved zip, or a dict like :meth:`get_parameters`'.
+        :param exact_match: Every object and every tensor must be given.
+        :param device: Torch device of the loaded tensors.
+        """
+        if isinstance(load_path_or_dict, dict):
+            params = dict(load_path_or_dict)
+        else:
+            _, params, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
+        legacy = params.get("prompter")
+        if isinstance(legacy, dict) and "predictor" in legacy:
+            # Saved before the prompter's tensors were apart from its other state: the whole state in one entry.
+            assert self.prompter is not None
+            self.prompter.load_state_dict(legacy)
+            params["prompter"] = legacy["predictor"]["network"]
+            params["prompter.optimizer"] = legacy["predictor"]["optimizer"]
+        for name, attribute in PROMPTER_PARAMETERS.items():
+            if name in params:
+                params[attribute] = params.pop(name)
+        super().set_parameters(params, exact_match, device)
+
     def _excluded_save_params(self) -> list[str]:
-        # The prompter is rebuilt by _setup_model; its predictor weights travel as a torch state dict.
+        # The prompter is rebuilt by _setup_model; its predictor's tensors travel as torch state dicts.
         return [*super()._excluded_save_params(), "prompter"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
-        return [*state_dicts, "prompter"], variables
+        return [*state_dicts, *PROMPTER_PARAMETERS.values()], variables

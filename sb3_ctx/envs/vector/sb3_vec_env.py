@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +23,9 @@ class SingleAgentVecEnv(VecEnv):
     ``s + b``, later resets continue each env's generator), to float rounding of the rewards on the
     ``"vector"`` backend. Envs reset themselves when an episode ends, with ``terminal_observation`` and
     ``TimeLimit.truncated`` in their infos. Wrap it in ``VecMonitor`` for SB3's episode statistics.
+
+    The envs are one batched task, so they share their attributes: ``get_attr`` reads the batch's, ``set_attr``
+    sets one for every env at once, and ``env_method`` calls the per-env methods of :data:`ENV_METHODS`.
 
     :param task_id: A task with one agent, e.g. ``"spread-1"``.
     :param n_envs: Envs.
@@ -82,22 +85,68 @@ class SingleAgentVecEnv(VecEnv):
     def close(self) -> None:
         self.task.close()
 
+    def frame(self, env: int) -> np.ndarray:
+        """
+        :param env: Which env.
+        :return: Its current frame, uint8 ``[H, W, 3]``.
+        :raises NotImplementedError: On the ``"vector"`` backend, which does not render (it names ``"mpe2"``).
+        """
+        if self.task.backend == "mpe2":
+            return self.task.render(env)  # type: ignore[call-arg]
+        return self.task.render()
+
     def get_images(self) -> Sequence[np.ndarray | None]:
         """:return: Every env's frame (the ``"mpe2"`` backend renders; the vector one raises)."""
-        return [self.task.render(env) for env in range(self.num_envs)]  # type: ignore[call-arg]
+        return [self.frame(env) for env in range(self.num_envs)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """:return: The attribute of this batch (``render_mode``, ``episode_limit``, ...) once per env asked."""
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """:raises AttributeError: The envs of a batch have no attributes of their own to set."""
-        raise AttributeError(f"SingleAgentVecEnv cannot set {attr_name!r} per env")
+        """
+        Set an attribute of the batch, which its envs share (what :meth:`get_attr` then reads for every env).
+
+        :param attr_name: A data attribute (not a method, nor a read-only property such as ``episode_limit``).
+        :param value: Its new value.
+        :param indices: Every env (``None``, the default): one env's attribute cannot differ from the others'.
+        :raises ValueError: ``indices`` that leave an env out.
+        :raises AttributeError: A method or a read-only property.
+        """
+        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError(
+                f"SingleAgentVecEnv's envs share their attributes: set {attr_name!r} for all envs (indices=None)"
+            )
+        member = getattr(type(self), attr_name, None)
+        if callable(getattr(self, attr_name, None)) or (isinstance(member, property) and member.fset is None):
+            raise AttributeError(f"SingleAgentVecEnv cannot set {attr_name!r}: it is a method or a read-only property")
+        setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
-        """:raises AttributeError: The envs of a batch have no methods of their own."""
-        raise AttributeError(f"SingleAgentVecEnv has no per-env method {method_name!r}")
+        """
+        Call a per-env method of :data:`ENV_METHODS` (``"render"``, ``"get_wrapper_attr"``) for the envs asked.
+
+        :param method_name: The method.
+        :param method_args: Its positional arguments.
+        :param indices: The envs (all by default).
+        :param method_kwargs: Its keyword arguments.
+        :return: One result per env asked.
+        :raises AttributeError: Any other method, naming the supported ones.
+        """
+        if method_name not in ENV_METHODS:
+            raise AttributeError(
+                f"SingleAgentVecEnv has no per-env method {method_name!r}; supported: {sorted(ENV_METHODS)}"
+            )
+        call = ENV_METHODS[method_name]
+        return [call(self, env, *method_args, **method_kwargs) for env in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """:return: False for every env (no gymnasium wrappers)."""
         return [False for _ in self._get_indices(indices)]
+
+
+#: The per-env methods of :meth:`SingleAgentVecEnv.env_method`: name -> its call for env ``b`` of the batch.
+ENV_METHODS: dict[str, Callable[..., Any]] = {
+    "render": lambda venv, env: venv.frame(env),
+    "get_wrapper_attr": lambda venv, env, name: getattr(venv, name),
+}
