@@ -11,7 +11,7 @@ of the way from the random policy to the plain learner's final seed-mean return.
 
 ::
 
-    python benchmarks/prompting_report.py --results results/prompting --out docs/prompting_screen.md
+    python benchmarks/prompting_report.py --results results/prompting --out results/prompting/prompting_screen.md
 """
 
 from __future__ import annotations

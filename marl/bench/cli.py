@@ -8,8 +8,8 @@
     marl bench --profile quick --results results/quick --dry-run
     marl bench --profile quick --results results/try --only spread-3 --budget 5000
     marl bench --profile paper --results results/paper --backend ray --ray-address auto
-    marl report results/quick --out docs/results.md
-    marl report results/quick --out docs/with_costs.md --scaling results/scaling  # + benchmarks/scaling.py
+    marl report results/quick  # results/quick/report.md, its figures beside it
+    marl report results/quick --out with_costs/report.md --scaling results/scaling  # + benchmarks/scaling.py
 
 The results folder gets ``plan.json`` (the expanded grid, what ``marl report`` reads), ``runs.csv`` (one row
 per process), ``summary.json`` (the grid's wall-clock over all invocations) and ``raw/``, the run folders (not
@@ -66,7 +66,7 @@ def add_commands(commands: Any) -> None:
     report = commands.add_parser("report", help="write the report of a marl bench results folder")
     report.set_defaults(handler=report_command)
     report.add_argument("results", metavar="DIR", help="results folder of marl bench")
-    report.add_argument("--out", default="docs/results.md", help="markdown file; figures go next to it")
+    report.add_argument("--out", help="markdown file (default: DIR/report.md); figures go next to it")
     report.add_argument("--partial", action="store_true", help="also use runs that have not finished")
     report.add_argument("--scaling", help="include a benchmarks/scaling.py output folder (e.g. results/scaling)")
 
@@ -165,11 +165,12 @@ def report_command(args: argparse.Namespace) -> int:
     :param args: The ``marl report`` arguments.
     :return: Exit status.
     """
-    from marl.bench.report import REPORT_FILE, Report  # matplotlib: only for this command
+    from marl.bench.report import MARKDOWN_FILE, REPORT_FILE, Report  # matplotlib: only for this command
 
     report = Report(Path(args.results), partial=args.partial)
     if not report.runs:
         raise ValueError(f"{args.results} has no {'evaluated' if args.partial else 'complete'} runs yet")
-    data = report.write(Path(args.out), scaling=None if args.scaling is None else Path(args.scaling))
-    print(f"wrote {args.out} and {Path(args.results) / REPORT_FILE} from {data['runs_used']} runs")
+    out = Path(args.results) / MARKDOWN_FILE if args.out is None else Path(args.out)
+    data = report.write(out, scaling=None if args.scaling is None else Path(args.scaling))
+    print(f"wrote {out} and {Path(args.results) / REPORT_FILE} from {data['runs_used']} runs")
     return 0

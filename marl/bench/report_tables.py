@@ -25,7 +25,6 @@ from marl.run_folder import PROMPT_NONE
 if TYPE_CHECKING:
     from marl.bench.report import Report
 
-INTERPRETATION_FILE = "interpretation.md"
 MODE_NAMES = {"tree": "tree", "pool": "pool", PROMPT_NONE: "plain"}
 NOT_REACHED = "not reached"
 NO_VALUE = "–"  # noqa: RUF001 (an en dash marks an empty cell)
@@ -338,12 +337,6 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
         )
     elif compared:
         lines.append("- Every prompted method compared reached the threshold sooner than its plain learner.")
-    # The reading of whoever ran the grid, kept with the results set so the report can be regenerated.
-    interpretation = report.results / INTERPRETATION_FILE
-    if interpretation.is_file():
-        lines.append("\n**Interpretation.** " + interpretation.read_text().strip())
-    else:
-        lines.append(f"\n> Interpretation: _(to be written by whoever ran the grid, in {INTERPRETATION_FILE})_")
     return "\n".join(lines)
 
 

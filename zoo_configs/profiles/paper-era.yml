@@ -3,7 +3,7 @@
 # RMSprop update per 8 episodes, no reward standardisation. Plain and prompted runs share everything but the
 # prompting; the paper's preset (tree, pool) and the prompting screen's `ours` (tree) are the prompted methods.
 #   marl bench --profile paper-era --results results/paper-era --jobs 2
-#   marl report results/paper-era --out docs/paper-era.md
+#   marl report results/paper-era
 name: paper-era
 conf: paper-era
 budget: 300000

@@ -1,6 +1,6 @@
 # The `paper` profile: the paper's full grid (Tables 1-2, Fig. 4) and its ablations, for a bigger machine.
 #   marl bench --profile paper --results results/paper --jobs <cores>
-#   marl report results/paper --out docs/results_paper.md
+#   marl report results/paper
 # 5 seeds x 800k steps as in the paper. Same hyperparameters for plain and prompted runs (zoo_configs/<algo>.yml).
 name: paper
 budget: 800000                # the paper's x axis (Fig. 4)

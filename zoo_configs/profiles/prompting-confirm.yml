@@ -2,7 +2,7 @@
 # learners, on seeds never looked at while choosing (screen: 0-2; quick profile: 0-2), over every task of the
 # `quick` profile at its 50k budget. Spread-3 QMIX gets two more seeds (6, 7) for the 5-seed claim.
 #   marl bench --profile prompting-confirm --results results/prompting-confirm --jobs 2
-#   marl report results/prompting-confirm --out docs/prompting_confirm.md
+#   marl report results/prompting-confirm
 name: prompting-confirm
 budget: 50000
 seeds: [3, 4, 5]

@@ -2,7 +2,7 @@
 # hypothesis, one prompt_config option of ours against the paper preset (the main grid's QMIX+tree run); the
 # tuned-plain row asks whether prompting beats simply exploring less.
 #   marl bench --profile prompting --results results/prompting --jobs 2
-#   marl report results/prompting --out docs/prompting_screen.md
+#   marl report results/prompting
 # Confirmation runs on seeds never looked at here are the `prompting-confirm` profile.
 name: prompting
 budget: 25000

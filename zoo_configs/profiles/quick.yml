@@ -1,6 +1,6 @@
 # The `quick` profile: the paper's grid cut down to what a 2-core machine runs in an afternoon.
 #   marl bench --profile quick --results results/quick --jobs 2
-#   marl report results/quick --out docs/results.md
+#   marl report results/quick
 # Every run of the grid gets the same seeds, budget and evaluation schedule; plain and prompted runs of one
 # algorithm share every hyperparameter of zoo_configs/<algo>.yml (only `--prompt` and its prompt_config differ).
 name: quick

@@ -4,7 +4,7 @@
 # "Performance"), and its full replay (5,000 episodes) holds 7.8 GB (the state is read from the observations, so
 # two runs fit in 24 GB; a finished run's checkpoint keeps its replay on disk, 7.8 GB a run).
 #   marl bench --profile scaling-50 --results results/scaling-50 --jobs 2
-#   marl report results/scaling-50 --out docs/scaling-50.md
+#   marl report results/scaling-50
 name: scaling-50
 budget: 500000
 seeds: [0, 1, 2]

@@ -4,7 +4,7 @@
 # QMIX's Q-values grew without bound (mean Q of the taken actions 29-128 at 200k steps, up to 3e6 at 1M, with
 # standardised rewards) and its evaluation return fell below the random policy's by 1M; `scaling` keeps 200
 # updates between target updates instead (target_update_interval 1600 episodes). Kept as the record of why.
-#   marl report results/scaling-tui200 --out docs/scaling-tui200.md --partial
+#   marl report results/scaling-tui200 --partial
 name: scaling-tui200
 budget: 1000000
 seeds: [0, 1, 2]

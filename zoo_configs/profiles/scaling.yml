@@ -3,7 +3,7 @@
 # learning of 125k steps at n_envs 1). spread-50 (the paper's 50 agents) costs about 10x spread-20 per step; it
 # is its own profile, `scaling-50`, at 500k steps.
 #   marl bench --profile scaling --results results/scaling-1m --jobs 2
-#   marl report results/scaling-1m --out docs/scaling-1m.md
+#   marl report results/scaling-1m
 name: scaling
 budget: 1000000
 seeds: [0, 1, 2]
