@@ -6,7 +6,7 @@ Evaluate the collaborative controller of every prompted run of a results folder,
     python benchmarks/collaborative.py --results results/quick
 
 The collaborative controller is what acts in prompted training (paper Algorithm 1): the contextual predictor
-drives each episode until the switch fires, then the utility network. Issue 6 allows its return only as a
+drives each episode until the switch fires, then the utility network. The report shows its return only as a
 second, labelled figure beside the utility policy's; ``marl report`` draws it from the file written
 here, ``<results>/collaborative.json``. Each checkpoint is evaluated on the run's own evaluation seeds with
 both controllers, so the utility column doubles as a check against the run's ``evaluations.npz``. Runs already

@@ -1,5 +1,5 @@
 """
-The oracle row of the prompting research (issue 11): prompting with good routes, as an upper bound.
+The oracle row of the prompting research: prompting with good routes, as an upper bound.
 
 A plain learner is trained first (the route source, ``--source-steps`` env steps), then each oracle run is a
 prompted ``marl train`` run whose tree (or pool) is built, before its first step, from ``--route-episodes``

@@ -1,10 +1,10 @@
 """
-The report section "Against the paper's own baseline" (issue 14): the ``paper-era`` grid (pymarl's
+The report section "Against the paper's own baseline": the ``paper-era`` grid (pymarl's
 ``qmix_beta``/``iql_beta`` settings) against the thresholds of today's plain learners (the ``quick`` grid).
 
 ::
 
-    python benchmarks/paper_era_report.py --results results/paper-era --today results/quick --out docs/paper_era.md
+    python benchmarks/paper_era_report.py --results results/paper-era --today results/quick --out paper_era.md
 
 For every method of the paper-era grid (its main grid, the preset ``ours`` and the 2-layer-hypernetwork QMIX) and
 task: the seed-mean greedy evaluation return at the paper's Table 1 columns (5k / 50k / 300k) and at its best

@@ -1,5 +1,5 @@
 """
-How well each prompted run's final predictor imitates good behaviour it never trained on (issue 11).
+How well each prompted run's final predictor imitates good behaviour it never trained on.
 
 The held-out routes are greedy episodes of the oracle source (``benchmarks/oracle_prompting.py``'s trained
 plain learner) on env seeds no run used. For every prompted run under the results folder that still has its

@@ -1,5 +1,5 @@
 """
-"What makes prompting pay" (issue 11): one row per hypothesis of a prompting results set.
+"What makes prompting pay": one row per hypothesis of a prompting results set.
 
 Rows: the plain learner, every ablation value of the profile (each one option of ours against the paper
 preset, or the tuned-plain row), and the oracle runs of ``benchmarks/oracle_prompting.py`` when the results

@@ -1,5 +1,5 @@
 """
-What 1M env steps of plain QMIX on spread-50 cost on one core (issue 12's target: under one hour), projected
+What 1M env steps of plain QMIX on spread-50 cost on one core (the target: under one hour), projected
 from parts measured in one process with one torch thread, at the ``scaling-50`` profile's settings (vector
 backend, 8 envs, one gradient step per 8 episodes, 20 greedy evaluation episodes every 20k steps):
 

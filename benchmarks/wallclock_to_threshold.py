@@ -1,5 +1,5 @@
 """
-Steps and wall-clock to the spread-3 threshold for plain QMIX with 1, 8 and 32 envs side by side (issue 12).
+Steps and wall-clock to the spread-3 threshold for plain QMIX with 1, 8 and 32 envs side by side.
 
 More envs per step means fewer gradient steps per env step (one per rollout of ``n_envs`` episodes, as
 pymarl's parallel runner); ``gradient_steps`` restores them. Each configuration is trained by ``marl train``

@@ -53,7 +53,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     """
     Value-based cooperative MARL with a parameter-shared recurrent agent network (the PyMARL recipe).
 
-    Defaults are epymarl's (see ``SPEC.md``, "Defaults"). Training plays ``n_envs`` episodes side by side;
+    Defaults are epymarl's (``docs/paper-choices.md``, "Defaults"). Training plays ``n_envs`` episodes side by side;
     after every ``train_every_episodes`` finished episodes, once the buffer holds ``batch_size`` episodes,
     the learner takes one gradient step on ``batch_size`` whole episodes.
 

@@ -7,7 +7,7 @@ import torch as th
 
 from marl import IQL, QMIX, evaluate
 
-# A uniformly random joint policy scores about -79 over the 25 steps of spread-3 (SPEC.md).
+# A uniformly random joint policy scores about -79 over the 25 steps of spread-3 (docs/paper-choices.md).
 RANDOM_RETURN = -79.0
 
 

@@ -26,7 +26,7 @@ from sb3_ctx.envs.demo import random_task_returns
 RANDOM_FILE = "random_policy.json"
 #: What ``benchmarks/collaborative.py`` writes into a results folder: the collaborative controller's returns.
 COLLABORATIVE_FILE = "collaborative.json"
-THRESHOLD_FRACTION = 0.9  # issue 6: 90 % of the way from random to the plain learner's final return
+THRESHOLD_FRACTION = 0.9  # 90 % of the way from random to the plain learner's final return
 TRAIN_RETURN = "rollout/ep_rew_mean"
 PROMPT_RATIO = "prompt/ratio"
 PROMPT_ORDER = ("tree", "pool", PROMPT_NONE)  # the paper's column order: (T), (P), plain

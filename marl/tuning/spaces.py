@@ -2,7 +2,7 @@
 Search spaces of ``marl tune``: Optuna suggestions for the learners' main hyperparameters and for
 ``prompt_config``, named by their ``--params`` keys (``learning_rate``, ``prompt_config.switch_threshold``).
 
-The ranges bracket each zoo config's value: the multi-agent ones SPEC's defaults (pymarl/epymarl), the prompt
+The ranges bracket each zoo config's value: the multi-agent ones the pymarl/epymarl defaults, the prompt
 ones the paper's Table 3 settings, which the paper says it chose per task; ``prompt_style`` is ours
 (``docs/prompting.md``).
 """

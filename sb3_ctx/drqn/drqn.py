@@ -47,15 +47,15 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     Subclasses hook in through ``_sample_action`` (which actions the envs get; call ``super()`` first so the
     recurrent state keeps advancing) and ``_store_transition`` (the new observations and episode ends).
 
-    Defaults follow epymarl's recurrent Q-learners (SPEC "Defaults") where they apply to one agent.
+    Defaults follow epymarl's recurrent Q-learners where they apply to one agent (``docs/paper-choices.md``).
 
     :param env: The environment to learn from (a gymnasium id is made with ``gym.make``); ``None`` only for loading.
     :param policy: The policy, ``"MlpGruPolicy"`` or a subclass of :class:`GruQPolicy`.
     :param learning_rate: Adam learning rate, or a schedule of the remaining progress (5e-4, epymarl).
     :param buffer_size: Replay capacity in transitions; the buffer keeps ``buffer_size // max_episode_length``
-        episodes (the default holds 5000 episodes of 25 steps, SPEC).
+        episodes (the default holds 5000 episodes of 25 steps, as epymarl).
     :param learning_starts: Steps of random actions before learning starts.
-    :param batch_size: Sequences per gradient step (32, SPEC).
+    :param batch_size: Sequences per gradient step (32, as epymarl).
     :param tau: Polyak coefficient of the target update (1.0: hard copy).
     :param gamma: Discount factor.
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple (or list) like ``(1, "episode")``.
@@ -67,7 +67,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param exploration_fraction: Fraction of the training run over which epsilon decays.
     :param exploration_initial_eps: Initial epsilon.
     :param exploration_final_eps: Final epsilon.
-    :param max_grad_norm: Gradient clipping norm (10, SPEC).
+    :param max_grad_norm: Gradient clipping norm (10, as epymarl).
     :param double_q: Select the bootstrap action with the online network and evaluate it with the target one.
     :param loss: TD loss, ``"huber"`` or ``"mse"``.
     :param sequence_length: Steps per trained sequence (25, the Spread episode).

@@ -24,7 +24,7 @@ from torch.nn import functional as F
 from sb3_ctx.prompting.config import PromptConfig
 from sb3_ctx.prompting.trajectory import Route
 
-GRAD_CLIP_NORM = 10.0  # SPEC "Defaults": gradient clip 10
+GRAD_CLIP_NORM = 10.0  # epymarl's gradient clip (docs/paper-choices.md, "Defaults")
 TRANSFORMER_LAYERS = 2
 TRANSFORMER_HEADS = 4
 

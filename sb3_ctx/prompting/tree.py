@@ -535,7 +535,7 @@ class TrajectoryTree:
                 child = route[depth + 1]
                 target = self._reward[child] + gamma * self._q[child]
             # Eq. 8 with weight 1/n on the new target (n = visits after this one): the first visit takes the
-            # target as is (SPEC); the literal "λ = 1/n on the old value" would ignore a node's first target.
+            # target as is (docs/paper-choices.md); "λ = 1/n on the old value" would ignore a node's first target.
             self._q[node] += (target - self._q[node]) / self._visits[node]
 
     def _descend(self, noise: str, rng: np.random.Generator) -> Route:
