@@ -1,33 +1,33 @@
 # VDN hyperparameters in rl-zoo's format: one entry per task id (`marl train --algo vdn --env <id>`),
 # merged over `default`; keys are VDN's constructor arguments plus n_timesteps. `prompt_config` is used only
 # with `--prompt tree|pool`: plain and prompted runs share every other hyperparameter.
-# Sources: SPEC = the project spec, "Defaults" (epymarl's values, after the pymarl defaults the paper used);
+# Sources: defaults = "Defaults" in docs/paper-choices.md (epymarl's values, after pymarl's, as the paper);
 # epymarl = uoe-agents/epymarl src/config/default.yaml and src/config/algs/vdn.yaml; Table 3 = the paper's
 # Table 3 (per task); ours = our choice where neither says.
 
 default:
-  n_timesteps: 200000             # ours: 4x the ~50k steps by which plain QMIX nears its plateau on spread-3 (SPEC)
+  n_timesteps: 200000             # ours: 4x the ~50k steps by which plain QMIX nears its plateau on spread-3 (defaults)
   n_envs: 1                       # epymarl default.yaml batch_size_run: 1 (episode runner)
   env_backend: vector             # ours: the numpy backend (make_vec_task), mpe2's episodes; mpe2: a loop over mpe2 envs
   train_every_episodes: null      # one gradient step per n_envs finished episodes, as epymarl's runner
   learning_starts: 0              # epymarl: learning starts once the buffer holds batch_size episodes
-  learning_rate: 5.0e-4           # SPEC; epymarl default.yaml lr (Adam)
-  batch_size: 32                  # SPEC: 32 episodes; epymarl default.yaml
-  buffer_size: 5000               # SPEC: 5000 episodes; epymarl vdn.yaml
-  gamma: 0.99                     # SPEC; epymarl default.yaml
-  epsilon_start: 1.0              # SPEC; epymarl vdn.yaml
-  epsilon_finish: 0.05            # SPEC; epymarl vdn.yaml
-  epsilon_anneal_time: 50000      # SPEC: 1.0 -> 0.05 over 50k steps; epymarl vdn.yaml
-  target_update_interval: 200     # SPEC: hard update every 200 episodes; epymarl target_update_interval_or_tau
-  tau: null                       # hard target updates (SPEC)
-  double_q: true                  # SPEC; epymarl vdn.yaml
-  standardise_rewards: true       # SPEC; epymarl vdn.yaml
-  hidden_dim: 64                  # SPEC: GRU hidden 64; epymarl default.yaml
+  learning_rate: 5.0e-4           # defaults; epymarl default.yaml lr (Adam)
+  batch_size: 32                  # defaults: 32 episodes; epymarl default.yaml
+  buffer_size: 5000               # defaults: 5000 episodes; epymarl vdn.yaml
+  gamma: 0.99                     # defaults; epymarl default.yaml
+  epsilon_start: 1.0              # defaults; epymarl vdn.yaml
+  epsilon_finish: 0.05            # defaults; epymarl vdn.yaml
+  epsilon_anneal_time: 50000      # defaults: 1.0 -> 0.05 over 50k steps; epymarl vdn.yaml
+  target_update_interval: 200     # defaults: hard update every 200 episodes; epymarl target_update_interval_or_tau
+  tau: null                       # hard target updates (defaults)
+  double_q: true                  # defaults; epymarl vdn.yaml
+  standardise_rewards: true       # defaults; epymarl vdn.yaml
+  hidden_dim: 64                  # defaults: GRU hidden 64; epymarl default.yaml
   obs_agent_id: true              # epymarl default.yaml and vdn.yaml
   obs_last_action: true           # epymarl default.yaml and issue 5 (epymarl's vdn.yaml turns it off)
-  max_grad_norm: 10.0             # SPEC: gradient clip 10; epymarl default.yaml grad_norm_clip
+  max_grad_norm: 10.0             # defaults: gradient clip 10; epymarl default.yaml grad_norm_clip
   prompt_config:
-    switch_threshold: 0.1         # Table 3: minimum observation similarity 0.1 (SPEC: the paper's best constant)
+    switch_threshold: 0.1         # Table 3: minimum observation similarity 0.1 (the paper's best constant)
     sample_width: 15              # Table 3
     prune_width: 7                # Table 3
     max_depth: 25                 # Table 3: trajectory depth 25 (Spread, Reference)
@@ -46,7 +46,7 @@ spread-1:
     predictor_train_interval: 400 # Table 3 (Spread)
 
 spread-3:
-  n_timesteps: 200000             # ours: 4x the ~50k-step plateau of plain QMIX here (SPEC)
+  n_timesteps: 200000             # ours: 4x the ~50k-step plateau of plain QMIX here (defaults)
   prompt_config: *spread          # Table 3 (Spread), as spread-1
 
 tag-3:

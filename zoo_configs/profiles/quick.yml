@@ -4,7 +4,7 @@
 # Every run of the grid gets the same seeds, budget and evaluation schedule; plain and prompted runs of one
 # algorithm share every hyperparameter of zoo_configs/<algo>.yml (only `--prompt` and its prompt_config differ).
 name: quick
-budget: 50000                 # env steps per run: plain QMIX nears its plateau by ~50k steps on spread-3 (SPEC)
+budget: 50000                 # env steps per run: plain QMIX nears its plateau by ~50k steps on spread-3 (paper-choices.md)
 seeds: [0, 1, 2]
 algos: [qmix, iql]
 prompts: [none, tree, pool]
@@ -12,7 +12,7 @@ tasks: [spread-3, tag-3, reference-5]
 eval_freq: 2500               # greedy evaluation of the utility policy every 2500 env steps
 eval_episodes: 20             # issue 6: at least 20 episodes per point
 save_freq: 10000              # checkpoint (model + replay buffer) every 10k steps, so an interrupted run resumes
-report_steps: [5000, 10000, 25000, 50000]  # table columns; 5k/10k/25k/50k are where SPEC quotes epymarl's QMIX
+report_steps: [5000, 10000, 25000, 50000]  # table columns; 5k/10k/25k/50k are where paper-choices.md quotes epymarl
 random_episodes: 200          # uniform-random policy episodes per task, the 0 % mark of steps-to-threshold
 # The committed results/quick runs were trained on mpe2 envs, before the vector backend existed; this pin keeps them
 # this grid's runs (the vector backend plays the same episodes, to float rounding, but a rerun should match them).
