@@ -1,5 +1,5 @@
 """
-"What makes prompting pay" (issue 11): one row per hypothesis of a prompting results set.
+"What makes prompting pay": one row per hypothesis of a prompting results set.
 
 Rows: the plain learner, every ablation value of the profile (each one option of ours against the paper
 preset, or the tuned-plain row), and the oracle runs of ``benchmarks/oracle_prompting.py`` when the results
@@ -11,7 +11,7 @@ of the way from the random policy to the plain learner's final seed-mean return.
 
 ::
 
-    python benchmarks/prompting_report.py --results results/prompting --out docs/prompting_screen.md
+    python benchmarks/prompting_report.py --results results/prompting --out results/prompting/prompting_screen.md
 """
 
 from __future__ import annotations

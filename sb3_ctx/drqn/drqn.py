@@ -50,7 +50,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     Subclasses hook in through ``_sample_action`` (which actions the envs get; call ``super()`` first so the
     recurrent state keeps advancing) and ``_store_transition`` (the new observations and episode ends).
 
-    Defaults follow epymarl's recurrent Q-learners (SPEC "Defaults") where they apply to one agent.
+    Defaults follow epymarl's recurrent Q-learners where they apply to one agent (``docs/paper-choices.md``).
 
     The env and the policy come first, in either order: ``DRQN("MlpGruPolicy", "spread-1")`` (SB3's order)
     and ``DRQN("spread-1")`` build the same model; a first argument that names a registered policy (or is a
@@ -60,9 +60,9 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param policy_or_env: The policy, or the env in SB3's order (positional only).
     :param learning_rate: Adam learning rate, or a schedule of the remaining progress (5e-4, epymarl).
     :param buffer_size: Replay capacity in transitions; the buffer keeps ``buffer_size // max_episode_length``
-        episodes (the default holds 5000 episodes of 25 steps, SPEC).
+        episodes (the default holds 5000 episodes of 25 steps, as epymarl).
     :param learning_starts: Steps of random actions before learning starts.
-    :param batch_size: Sequences per gradient step (32, SPEC).
+    :param batch_size: Sequences per gradient step (32, as epymarl).
     :param tau: Polyak coefficient of the target update (1.0: hard copy; 0.0 freezes the target network at its
         initial weights, as in SB3's DQN).
     :param gamma: Discount factor.
@@ -77,7 +77,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param exploration_fraction: Fraction of the training run over which epsilon decays.
     :param exploration_initial_eps: Initial epsilon.
     :param exploration_final_eps: Final epsilon.
-    :param max_grad_norm: Gradient clipping norm (10, SPEC).
+    :param max_grad_norm: Gradient clipping norm (10, as epymarl).
     :param double_q: Select the bootstrap action with the online network and evaluate it with the target one.
     :param loss: TD loss, ``"huber"`` or ``"mse"``.
     :param sequence_length: Steps per trained sequence (25, the Spread episode).
