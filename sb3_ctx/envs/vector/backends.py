@@ -1,4 +1,4 @@
-"""The two backends of :func:`~sb3_ctx.envs.vector.make_vec_task`: numpy arrays, and a loop over mpe2 envs."""
+"""The two backends of :func:`~sb3_ctx.envs.vector.make_vec_task`: numpy arrays, and a loop over ``make_task`` tasks."""
 
 from __future__ import annotations
 
@@ -86,8 +86,8 @@ class VectorMPETask(VecMultiAgentTask):
 class Mpe2VecTask(VecMultiAgentTask):
     """
     The ``"mpe2"`` backend: the same interface over ``n_envs`` :func:`~sb3_ctx.envs.make_task` tasks (a loop).
-
-    The reference the vector backend is tested against; it renders (:meth:`render`).
+    The reference the vector backend is tested against, and the batch of every family without a batched
+    implementation (lbf, rware); it renders (:meth:`render`) and stacks the tasks' action masks.
 
     :param task_id: e.g. ``"spread-3"``.
     :param n_envs: Envs in the batch.
@@ -133,6 +133,7 @@ class Mpe2VecTask(VecMultiAgentTask):
             getattr(first, "reward_mode", "sum"),
             backend="mpe2",
         )
+        self.has_action_masks = bool(getattr(first, "has_action_masks", False))
 
     def reset(self, seed: int | None = None) -> VecReset:
         seed = check_seed(seed)
@@ -148,6 +149,8 @@ class Mpe2VecTask(VecMultiAgentTask):
             if terminated or truncated:
                 info["terminal_observation"], info["terminal_state"] = obs, state
                 info["TimeLimit.truncated"] = not terminated
+                if self.has_action_masks:
+                    info["terminal_avail_actions"] = task.avail_actions()
                 obs, state, _ = task.reset()  # seed None: continues the env's generator
             results.append((obs, state, reward, terminated, truncated, info))
         obs_rows, state_rows, rewards, terminated_flags, truncated_flags, infos = zip(*results)
@@ -159,6 +162,12 @@ class Mpe2VecTask(VecMultiAgentTask):
             np.array(truncated_flags, dtype=bool),
             list(infos),
         )
+
+    def avail_actions(self) -> np.ndarray:
+        """:return: int8 ``[n_envs, n_agents, n_actions]``: each task's masks in its current state."""
+        if not self.has_action_masks:
+            return super().avail_actions()
+        return np.stack([task.avail_actions() for task in self.tasks])
 
     def render(self, env_index: int = 0) -> np.ndarray:  # type: ignore[override]
         """

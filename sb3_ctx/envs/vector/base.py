@@ -7,19 +7,12 @@ from typing import Any
 
 import numpy as np
 
+from sb3_ctx.envs.task import checked_seed
+
 VecReset = tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]
 VecStep = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]
-
-
-def check_seed(seed: Any) -> int | None:
-    """
-    :param seed: A seed as :meth:`MultiAgentTask.reset <sb3_ctx.envs.MultiAgentTask.reset>` takes it.
-    :return: It as an int, or ``None``.
-    :raises ValueError: Not a non-negative int or ``None`` (the message ``make_task``'s tasks give).
-    """
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
-    return None if seed is None else int(seed)
+#: The seed check of ``make_task``'s tasks (the same message).
+check_seed = checked_seed
 
 
 class VecMultiAgentTask(ABC):
@@ -40,6 +33,10 @@ class VecMultiAgentTask(ABC):
     :param reward: ``"sum"`` or ``"mean"`` of the agents' rewards as the team reward.
     :param backend: ``"vector"`` or ``"mpe2"``.
     """
+
+    #: Whether some actions are ever unavailable (:meth:`avail_actions` says which, and where an episode ended
+    #: ``infos[b]["terminal_avail_actions"]`` has its last state's); learners skip masking where this is False.
+    has_action_masks = False
 
     def __init__(
         self,
@@ -82,7 +79,8 @@ class VecMultiAgentTask(ABC):
         :param actions: int ``[n_envs, n_agents]``, each in ``[0, n_actions)``.
         :return: ``obs``, ``state``, the team rewards float64 ``[n_envs]``, ``terminated`` and ``truncated``
             bool ``[n_envs]``, and ``infos``: per env ``"agent_rewards"`` (float64 ``[n_agents]``), plus, where
-            the episode ended, ``"terminal_observation"``, ``"terminal_state"`` and ``"TimeLimit.truncated"``.
+            the episode ended, ``"terminal_observation"``, ``"terminal_state"`` and ``"TimeLimit.truncated"`` (and
+            ``"terminal_avail_actions"`` with :attr:`has_action_masks`).
         """
 
     def _check_actions(self, actions: Any) -> np.ndarray:

@@ -9,11 +9,13 @@ formulas, computed for every world at once.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from sb3_ctx.envs.reference import MIN_VOCABULARY, landmark_colors
+from sb3_ctx.envs.spread_variants import SPARSE_RADIUS, fixed_starts
 from sb3_ctx.envs.tag import boundary_penalty
 from sb3_ctx.envs.vector.physics import DAMPING, DIM_P, DT, MOVES, Bodies
 from sb3_ctx.envs.vector.scenario import (
@@ -50,9 +52,13 @@ class SpreadScenario(VecScenario):
     :param n_envs: Worlds.
     :param n_agents: N.
     :param local_ratio: Weight of the local (collision) reward against the global (coverage) one.
+    :param n_starts: K of ``spread-N-fixed-K`` (each reset picks one of K fixed starts), ``None`` for random starts.
+    :param sparse: ``spread-N-sparse``'s reward: 1 for every agent while every landmark is covered, else 0.
     """
 
-    def __init__(self, n_envs: int, n_agents: int, local_ratio: float) -> None:
+    def __init__(
+        self, n_envs: int, n_agents: int, local_ratio: float, n_starts: int | None = None, sparse: bool = False
+    ) -> None:
         n = n_agents
         bodies = _bodies([SPREAD_AGENT_SIZE] * n + [DEFAULT_SIZE] * n, n, [True] * n + [False] * n)
         blocks = [("vel", (DIM_P,)), ("pos", (DIM_P,)), ("landmarks", (n, DIM_P)), ("others", (n - 1, DIM_P))]
@@ -61,9 +67,13 @@ class SpreadScenario(VecScenario):
         self.local_ratio = local_ratio
         self._others = others_index(n)
         self._collision_dist = SPREAD_AGENT_SIZE + SPREAD_AGENT_SIZE
+        self.starts = None if n_starts is None else fixed_starts(n, n_starts)
+        self.sparse = sparse
 
     def _draw(self, env: int, rng: np.random.Generator) -> np.ndarray:
-        """Agents' positions, then the landmarks', each ``uniform(-1, 1, 2)``."""
+        """Agents' positions, then the landmarks', each ``uniform(-1, 1, 2)`` (or one of the fixed starts)."""
+        if self.starts is not None:
+            return self.starts[int(rng.integers(len(self.starts)))]
         return rng.uniform(-1, +1, (2 * self.n_agents, DIM_P))
 
     def _geometry(self) -> tuple[np.ndarray, np.ndarray]:
@@ -74,6 +84,9 @@ class SpreadScenario(VecScenario):
 
     def _rewards(self, geometry: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         to_landmarks, to_agents = geometry
+        if self.sparse:
+            covered = (pair_distances(to_landmarks).min(axis=1) < SPARSE_RADIUS).all(axis=1)
+            return np.repeat(covered.astype(np.float64)[:, None], self.n_agents, axis=1)
         # Local: -1 per other agent in contact (an agent's distance to itself, 0, is taken off).
         collisions = (pair_distances(to_agents) < self._collision_dist).sum(axis=2) - 1
         local = -collisions.astype(np.float64)
@@ -244,18 +257,11 @@ class ReferenceScenario(VecScenario):
         return self.layout.buffer
 
 
-def build_scenario(family: str, n_envs: int, n_agents: int, settings: dict[str, Any]) -> VecScenario:
-    """
-    :param family: ``"spread"``, ``"tag"`` or ``"reference"``.
-    :param n_envs: Worlds.
-    :param n_agents: N.
-    :param settings: The family's own (validated) overrides: ``local_ratio`` or ``prey_policy``.
-    :return: The family's scenario.
-    """
-    if family == "spread":
-        return SpreadScenario(n_envs, n_agents, settings["local_ratio"])
-    if family == "tag":
-        return TagScenario(n_envs, n_agents, settings["prey_policy"])
-    if family == "reference":
-        return ReferenceScenario(n_envs, n_agents, settings["local_ratio"])
-    raise ValueError(f"the vector backend has no family {family!r}")
+#: ``scenario(n_envs, params, overrides)`` of each MPE family: its parsed id and its own overrides.
+SCENARIOS: dict[str, Callable[[int, dict[str, Any], dict[str, Any]], VecScenario]] = {
+    "spread": lambda n_envs, params, own: SpreadScenario(
+        n_envs, params["n"], own["local_ratio"], params["fixed"], params["sparse"]
+    ),
+    "tag": lambda n_envs, params, own: TagScenario(n_envs, params["n"], own["prey_policy"]),
+    "reference": lambda n_envs, params, own: ReferenceScenario(n_envs, params["n"], own["local_ratio"]),
+}
