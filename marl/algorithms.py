@@ -262,8 +262,9 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         )
         # The suite's states are the agents' observations joined: stored once (half the replay's memory).
         joined = self.state_dim == self.n_agents * self.obs_dim
+        masks = self.n_actions if envs.has_action_masks else None  # tasks with action masks store them
         self.episode_storage = EpisodeStorage(
-            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, state_from_obs=joined
+            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, joined, masks
         )
         self.exploration_schedule = LinearSchedule(self.epsilon_start, self.epsilon_finish, self.epsilon_anneal_time)
         self.exploration_rate = self.exploration_schedule(0)
@@ -451,6 +452,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         state: tuple[np.ndarray, np.ndarray] | None = None,
         episode_start: np.ndarray | bool | None = None,
         deterministic: bool = True,
+        action_masks: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """
         Decentralised actions: each agent from its own observation, last action and recurrent state.
@@ -460,6 +462,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             ``[(n_envs,) n_agents, hidden_dim]`` and the last actions ``[(n_envs,) n_agents]`` (``-1``: none).
         :param episode_start: ``[n_envs]`` booleans (or one bool): clear the state of those envs first.
         :param deterministic: Greedy actions; otherwise epsilon-greedy at the current exploration rate.
+        :param action_masks: The task's ``avail_actions()``, ``[(n_envs,) n_agents, n_actions]``: only those are taken.
         :return: Actions ``[(n_envs,) n_agents]`` and the next state.
         """
         obs = np.asarray(observation, dtype=np.float32)
@@ -486,7 +489,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             batched, last_actions, th.as_tensor(hidden, device=self.device).view(-1, self.hidden_dim)
         )
         epsilon = 0.0 if deterministic else self.exploration_rate
-        actions = self.controller.select_actions(q_values, epsilon, self._rng)
+        masks = None if action_masks is None else np.asarray(action_masks).reshape(q_values.shape)
+        actions = self.controller.select_actions(q_values, epsilon, self._rng, avail_actions=masks)
         next_hidden_np = next_hidden.cpu().numpy().reshape(n_envs, self.n_agents, self.hidden_dim)
         if single:
             return actions[0], (next_hidden_np[0], actions[0].copy())

@@ -39,6 +39,29 @@ class LinearSchedule:
         return self.start + fraction * (self.finish - self.start)
 
 
+def is_available(avail_actions: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """
+    :param avail_actions: ``[..., n_actions]`` masks (1: available).
+    :param actions: ``[...]`` actions, ``-1`` for none.
+    :return: bool ``[...]``: whether each action is one (``>= 0``) and available.
+    """
+    chosen = np.take_along_axis(avail_actions, np.maximum(actions, 0)[..., None], axis=-1)[..., 0]
+    return (actions >= 0) & (chosen != 0)
+
+
+def nth_available(avail_actions: np.ndarray, pick: np.ndarray) -> np.ndarray:
+    """
+    A uniformly random available action from uniform numbers: the ``floor(pick * n_available)``-th available one
+    (with every action available, ``floor(pick * n_actions)``, the unmasked draw).
+
+    :param avail_actions: bool ``[..., n_actions]``, at least one True per row.
+    :param pick: ``[...]`` numbers in ``[0, 1)``.
+    :return: int64 ``[...]`` actions.
+    """
+    rank = (pick * avail_actions.sum(axis=-1)).astype(np.int64)
+    return (np.cumsum(avail_actions, axis=-1) <= rank[..., None]).sum(axis=-1).astype(np.int64)
+
+
 class MultiAgentController:
     """
     The shared agent network and the epsilon-greedy action selection of all agents.
@@ -138,9 +161,13 @@ class MultiAgentController:
         rng: np.random.Generator,
         exploration_actions: np.ndarray | None = None,
         greedy_actions: np.ndarray | None = None,
+        avail_actions: np.ndarray | None = None,
     ) -> np.ndarray:
         """
         Epsilon-greedy per agent: a uniformly random action with probability ``epsilon``, else the greedy one.
+
+        With ``avail_actions``, both are among the available actions only, and a guiding action that is not
+        available is ignored (the agent's own choice stands); all-ones masks change nothing, not even the draws.
 
         :param q_values: ``[n_envs, n_agents, n_actions]``.
         :param epsilon: Exploration rate in ``[0, 1]``.
@@ -150,15 +177,25 @@ class MultiAgentController:
             random numbers are drawn either way.
         :param greedy_actions: Optional ``[n_envs, n_agents]`` actions that replace the greedy one where they are
             ``>= 0`` (the predictor's, ``prompt_style="greedy"``); exploration still applies on top.
+        :param avail_actions: Optional ``[n_envs, n_agents, n_actions]`` masks (1: available; at least one per agent).
         :return: Actions ``[n_envs, n_agents]`` (int64).
         """
+        avail = None if avail_actions is None or avail_actions.all() else avail_actions.astype(bool)
+        if avail is not None:
+            if not avail.any(axis=-1).all():
+                raise ValueError("every agent needs at least one available action")
+            q_values = np.where(avail, q_values, -np.inf)
+            if greedy_actions is not None:
+                greedy_actions = np.where(is_available(avail, greedy_actions), greedy_actions, -1)
+            if exploration_actions is not None:
+                exploration_actions = np.where(is_available(avail, exploration_actions), exploration_actions, -1)
         actions = q_values.argmax(axis=-1)
         if greedy_actions is not None:
             actions = np.where(greedy_actions >= 0, greedy_actions, actions)
         if epsilon > 0.0:
             # One draw serves both the explore coin and the random action.
             coin, pick = rng.random((2, *actions.shape))
-            random_actions = (pick * self.n_actions).astype(np.int64)
+            random_actions = (pick * self.n_actions).astype(np.int64) if avail is None else nth_available(avail, pick)
             if exploration_actions is not None:
                 random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
             actions = np.where(coin < epsilon, random_actions, actions)

@@ -147,8 +147,13 @@ class QLearner:
         chosen = q[:-1].gather(3, actions.unsqueeze(3)).squeeze(3)
         with th.no_grad():
             target_q = self.controller.unroll(inputs, self.target_agent).view(steps + 1, size, n_agents, -1)[1:]
+            next_q = q[1:].detach()
+            if batch.avail_actions is not None:
+                # Only the next state's available actions are maximised over (padding is all available).
+                unavailable = ~th.as_tensor(batch.avail_actions, device=device).transpose(0, 1)[1:]
+                next_q, target_q = next_q.masked_fill(unavailable, -th.inf), target_q.masked_fill(unavailable, -th.inf)
             if self.double_q:
-                best = q[1:].detach().argmax(dim=3, keepdim=True)
+                best = next_q.argmax(dim=3, keepdim=True)
                 next_values = target_q.gather(3, best).squeeze(3)
             else:
                 next_values = target_q.max(dim=3).values

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch as th
 
-from marl.controller import MultiAgentController
+from marl.controller import MultiAgentController, is_available
 from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask
 from sb3_ctx.prompting.trajectory import Trajectory
 
@@ -80,31 +80,50 @@ class EpisodeRecorder:
     :param obs_dim: Size of one agent's observation.
     :param state_dim: Size of the global state.
     :param episode_limit: Longest episode, in transitions.
+    :param n_actions: Also record every state's action masks (tasks with masks); ``None``: none.
     """
 
-    def __init__(self, n_envs: int, n_agents: int, obs_dim: int, state_dim: int, episode_limit: int) -> None:
+    #: bool ``[n_envs, time, n_agents, n_actions]``, or ``None`` (also for a recorder pickled before masks existed).
+    avail: np.ndarray | None = None
+
+    def __init__(
+        self, n_envs: int, n_agents: int, obs_dim: int, state_dim: int, episode_limit: int, n_actions: int | None = None
+    ) -> None:
         self.obs = np.zeros((n_envs, episode_limit + 1, n_agents, obs_dim), dtype=np.float32)
         self.state = np.zeros((n_envs, episode_limit + 1, state_dim), dtype=np.float32)
         self.actions = np.zeros((n_envs, episode_limit, n_agents), dtype=np.int64)
         self.rewards = np.zeros((n_envs, episode_limit), dtype=np.float32)
         self.steps = np.zeros(n_envs, dtype=np.int64)
         self._envs = np.arange(n_envs)
+        self.avail = None if n_actions is None else np.ones((n_envs, episode_limit + 1, n_agents, n_actions), bool)
 
-    def start(self, envs: np.ndarray, obs: np.ndarray, state: np.ndarray) -> None:
+    def start(self, envs: np.ndarray, obs: np.ndarray, state: np.ndarray, avail: np.ndarray | None = None) -> None:
         """
         New episodes begin in ``envs``.
 
         :param envs: Env indices (or a boolean mask).
         :param obs: Their first observations ``[len(envs), n_agents, obs_dim]``.
         :param state: Their first states ``[len(envs), state_dim]``.
+        :param avail: Their first action masks ``[len(envs), n_agents, n_actions]`` (when recording masks).
         """
         self.obs[envs, 0], self.state[envs, 0], self.steps[envs] = obs, state, 0
+        if self.avail is not None:
+            self.avail[envs, 0] = avail
 
-    def record(self, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, next_state: np.ndarray) -> None:
+    def record(
+        self,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        next_state: np.ndarray,
+        next_avail: np.ndarray | None = None,
+    ) -> None:
         """One transition in every env (``next_*``: what follows the actions, before any reset)."""
         envs, t = self._envs, self.steps
         self.actions[envs, t], self.rewards[envs, t] = actions, rewards
         self.obs[envs, t + 1], self.state[envs, t + 1] = next_obs, next_state
+        if self.avail is not None:
+            self.avail[envs, t + 1] = next_avail
         self.steps += 1
 
     def trajectory(self, env: int, terminated: bool) -> Trajectory:
@@ -116,6 +135,7 @@ class EpisodeRecorder:
             actions=self.actions[env, :t].copy(),
             rewards=self.rewards[env, :t].copy(),
             terminated=terminated,
+            avail_actions=None if self.avail is None else self.avail[env, : t + 1].copy(),
         )
 
 
@@ -144,6 +164,9 @@ class ParallelRunner:
     :param prompter: Optional contextual prompter that drives the envs where it is in control.
     """
 
+    #: The current states' action masks ``[n_envs, n_agents, n_actions]`` (tasks with masks only, else ``None``).
+    avail: np.ndarray | None = None
+
     def __init__(
         self,
         envs: VecMultiAgentTask | Sequence[Task],
@@ -161,7 +184,8 @@ class ParallelRunner:
         self.obs = np.zeros((vec.n_envs, vec.n_agents, vec.obs_dim), dtype=np.float32)
         self.hidden = controller.initial_hidden(vec.n_envs)
         self.last_actions = np.full((vec.n_envs, vec.n_agents), -1, dtype=np.int64)
-        self._recorder = EpisodeRecorder(vec.n_envs, vec.n_agents, vec.obs_dim, vec.state_dim, vec.episode_limit)
+        masks = vec.n_actions if vec.has_action_masks else None
+        self._recorder = EpisodeRecorder(vec.n_envs, vec.n_agents, vec.obs_dim, vec.state_dim, vec.episode_limit, masks)
         self.needs_reset = True
 
     @property
@@ -177,7 +201,9 @@ class ParallelRunner:
         """
         obs, state, _ = self.envs.reset(seed=seed)
         self.obs[:] = obs
-        self._recorder.start(np.arange(self.num_envs), obs, state)
+        if self.envs.has_action_masks:
+            self.avail = self.envs.avail_actions()
+        self._recorder.start(np.arange(self.num_envs), obs, state, self.avail)
         self.hidden = self.controller.initial_hidden(self.num_envs)
         self.last_actions[:] = -1
         if self.prompter is not None:
@@ -186,14 +212,20 @@ class ParallelRunner:
 
     def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> np.ndarray:
         q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
+        avail = self.avail if self.envs.has_action_masks else None
         if self.prompter is None:
-            return self.controller.select_actions(q_values, epsilon, rng)
+            return self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail)
         if self.prompter.prompt_style == "prefix":
-            actions = self.controller.select_actions(q_values, epsilon, rng)
+            actions = self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail)
             prompted, in_control = self.prompter.act(self.obs)
-            actions[in_control] = prompted[in_control]
+            if avail is None:
+                actions[in_control] = prompted[in_control]
+            else:  # an agent whose predicted action is unavailable keeps the controller's
+                take = in_control[:, None] & is_available(avail, prompted)
+                actions[take] = prompted[take]
             return actions
-        return self.controller.select_actions(q_values, epsilon, rng, **self.prompter.guidance(self.obs))
+        guidance = self.prompter.guidance(self.obs)
+        return self.controller.select_actions(q_values, epsilon, rng, **guidance, avail_actions=avail)
 
     def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
         """
@@ -210,12 +242,16 @@ class ParallelRunner:
         done_envs = np.flatnonzero(dones)
         # What followed the actions: the new episodes' first observations, except where an episode ended.
         next_obs, next_state = obs, state
+        next_avail = self.avail = self.envs.avail_actions() if self.envs.has_action_masks else None
         if len(done_envs):
             next_obs, next_state = obs.copy(), state.copy()
+            next_avail = None if next_avail is None else next_avail.copy()
             for env in done_envs.tolist():
                 next_obs[env] = infos[env]["terminal_observation"]
                 next_state[env] = infos[env]["terminal_state"]
-        self._recorder.record(actions, rewards, next_obs, next_state)
+                if next_avail is not None:
+                    next_avail[env] = infos[env]["terminal_avail_actions"]
+        self._recorder.record(actions, rewards, next_obs, next_state, next_avail)
         self.last_actions[:] = actions
         if self.prompter is not None:
             self.prompter.observe(next_obs)
@@ -223,7 +259,9 @@ class ParallelRunner:
         finished = []
         if len(done_envs):
             finished = [self._recorder.trajectory(env, bool(terminated[env])) for env in done_envs.tolist()]
-            self._recorder.start(done_envs, obs[done_envs], state[done_envs])
+            self._recorder.start(
+                done_envs, obs[done_envs], state[done_envs], None if self.avail is None else self.avail[done_envs]
+            )
             self.hidden.view(self.num_envs, self.n_agents, -1)[th.from_numpy(dones)] = 0.0
             self.last_actions[dones] = -1
             if self.prompter is not None:

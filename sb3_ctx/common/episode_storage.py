@@ -18,7 +18,8 @@ class EpisodeBatch:
     ``obs`` and ``state`` have ``max_length + 1`` time steps (the last one follows the last action);
     ``actions``, ``rewards``, ``terminated`` and ``filled`` have ``max_length``. ``state_from_obs``: ``state``
     is a view of ``obs`` (the agents' observations joined), so a reader may take the states from its own copy
-    of the observations.
+    of the observations. ``avail_actions`` (bool ``[batch, time + 1, n_agents, n_actions]``, all True on padding)
+    is there for tasks with action masks, else ``None``.
     """
 
     obs: np.ndarray
@@ -28,6 +29,7 @@ class EpisodeBatch:
     terminated: np.ndarray
     filled: np.ndarray
     state_from_obs: bool = False
+    avail_actions: np.ndarray | None = None
 
 
 class EpisodeStorage:
@@ -45,10 +47,19 @@ class EpisodeStorage:
     :param state_from_obs: The global state is the agents' observations joined (as in every task of the suite):
         it is not stored but read through a view of :attr:`obs`, which halves the memory (and the saved size)
         of a buffer whose observations are most of it; an episode whose state differs is refused.
+    :param n_actions: Store every step's action masks (:attr:`avail_actions`, for tasks with masks: the learner's
+        next-state maximum honours them); ``None`` (tasks where every action is available) stores none.
     """
 
     def __init__(
-        self, capacity: int, max_length: int, n_agents: int, obs_dim: int, state_dim: int, state_from_obs: bool = False
+        self,
+        capacity: int,
+        max_length: int,
+        n_agents: int,
+        obs_dim: int,
+        state_dim: int,
+        state_from_obs: bool = False,
+        n_actions: int | None = None,
     ) -> None:
         for name, value in (
             ("capacity", capacity),
@@ -75,6 +86,10 @@ class EpisodeStorage:
         self.rewards = np.zeros((capacity, max_length), dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=bool)
         self.lengths = np.zeros(capacity, dtype=np.int64)
+        #: bool ``[capacity, max_length + 1, n_agents, n_actions]``; True on padding (no row is all False).
+        self.avail_actions = (
+            None if n_actions is None else np.ones((capacity, max_length + 1, n_agents, n_actions), bool)
+        )
         self.n_added = 0
 
     def __len__(self) -> int:
@@ -97,7 +112,7 @@ class EpisodeStorage:
         if "state" in data:
             data = {**data, "_state": data["state"]}
             del data["state"]
-        self.__dict__.update(data)
+        self.__dict__.update({"avail_actions": None, **data})  # and one pickled before action masks had none
 
     def add(self, trajectory: Trajectory) -> int:
         """
@@ -114,6 +129,13 @@ class EpisodeStorage:
                 f"storage with (n_agents, obs_dim) = {(self.n_agents, self.obs_dim)}, state_dim {self.state_dim}"
             )
         steps = trajectory.length
+        if self.avail_actions is not None and (
+            trajectory.avail_actions is None or trajectory.avail_actions.shape[2] != self.avail_actions.shape[3]
+        ):
+            raise ValueError(
+                f"This EpisodeStorage keeps action masks of {self.avail_actions.shape[3]} actions; the "
+                f"episode has {None if trajectory.avail_actions is None else trajectory.avail_actions.shape[2]}"
+            )
         if self.state_from_obs and not np.array_equal(trajectory.state, trajectory.obs.reshape(steps + 1, -1)):
             raise ValueError(
                 "This EpisodeStorage reads the state from the observations (state_from_obs), but the episode's "
@@ -131,6 +153,9 @@ class EpisodeStorage:
         self.rewards[row, :steps] = trajectory.rewards
         self.terminated[row] = trajectory.terminated
         self.lengths[row] = steps
+        if self.avail_actions is not None:
+            self.avail_actions[row] = True
+            self.avail_actions[row, : steps + 1] = trajectory.avail_actions
         self.n_added += 1
         return row
 
@@ -171,6 +196,7 @@ class EpisodeStorage:
             terminated=terminated,
             filled=filled,
             state_from_obs=self._state is None,
+            avail_actions=None if self.avail_actions is None else self.avail_actions[indices, : horizon + 1],
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -194,12 +220,14 @@ class EpisodeStorage:
         }
         if self._state is not None:
             data["state"] = self._state[:size]
+        if self.avail_actions is not None:
+            data["avail_actions"] = self.avail_actions[:size]
         return data
 
     @property
     def nbytes(self) -> int:
         """Bytes of the storage's arrays: about the size of a saved full buffer (a bound for a partly filled one)."""
-        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths)
+        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths, self.avail_actions)
         return sum(array.nbytes for array in arrays if array is not None)
 
     @classmethod
@@ -211,9 +239,15 @@ class EpisodeStorage:
         :param copy: Copy the arrays. ``False`` (for arrays nothing else uses, such as freshly loaded ones): an
             array that fills the storage is taken over instead, so a full replay is held once in memory, not twice.
         """
-        storage = cls(*data["shape"], state_from_obs=bool(data.get("state_from_obs", False)))
+        masks = data.get("avail_actions")
+        storage = cls(
+            *data["shape"],
+            state_from_obs=bool(data.get("state_from_obs", False)),
+            n_actions=None if masks is None else masks.shape[-1],
+        )
         size = len(data["lengths"])
         names = ["obs", "actions", "rewards", "terminated", "lengths"] + ([] if storage.state_from_obs else ["state"])
+        names += [] if masks is None else ["avail_actions"]
         for name in names:
             attribute = "_state" if name == "state" else name
             target, saved = getattr(storage, attribute), data[name]

@@ -17,6 +17,8 @@ class Trajectory:
     :param actions: Joint actions ``[T, n_agents]`` (integers).
     :param rewards: Team rewards ``[T]``.
     :param terminated: Whether the episode ended in a terminal state (``False`` for a time-limit truncation).
+    :param avail_actions: The available actions in every state ``[T + 1, n_agents, n_actions]`` (bool), for tasks
+        with action masks; ``None`` when every action is always available.
     """
 
     obs: np.ndarray
@@ -24,6 +26,7 @@ class Trajectory:
     actions: np.ndarray
     rewards: np.ndarray
     terminated: bool
+    avail_actions: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         obs = np.asarray(self.obs, dtype=np.float32)
@@ -48,6 +51,14 @@ class Trajectory:
             )
         if not np.issubdtype(actions.dtype, np.integer) and not np.all(np.mod(actions, 1) == 0):
             raise ValueError("Trajectory.actions must hold integer action indices")
+        if self.avail_actions is not None:
+            avail = np.asarray(self.avail_actions, dtype=bool)
+            if avail.ndim != 3 or avail.shape[:2] != (steps + 1, n_agents):
+                raise ValueError(
+                    f"Trajectory.avail_actions must have shape [T + 1, n_agents, n_actions] = "
+                    f"[{steps + 1}, {n_agents}, k], got {avail.shape}"
+                )
+            object.__setattr__(self, "avail_actions", avail)
         object.__setattr__(self, "obs", obs)
         object.__setattr__(self, "state", state)
         object.__setattr__(self, "actions", actions.astype(np.int64))
