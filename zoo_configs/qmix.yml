@@ -74,3 +74,61 @@ reference-2:
 reference-5:
   n_timesteps: 300000             # ours: as reference-2
   prompt_config: *reference       # Table 3 (Reference), as reference-2
+
+# ---- Tasks beyond MPE (docs/tasks.md) -------------------------------------------------------------------
+# Sources: epymarl README = uoe-agents/epymarl README.md, "the environments evaluated in Benchmarking Multi-Agent
+# Deep RL Algorithms in Cooperative Tasks" (Papoudakis et al. 2021, arXiv 2006.07869): LBF with time_limit 50,
+# RWARE with time_limit 500 (the tasks' own episode limits here). The learner values stay epymarl's
+# default.yaml/qmix.yaml (the default entry above); the per-task tuned values of that paper's appendix
+# tables are not copied here. prompt_config: ours (Table 3 has no such tasks): the tree as deep as an LBF
+# episode, prune depth half of it; RWARE's 500-step episodes get a 100-step tree.
+lbf-5x5-2p-1f:
+  n_timesteps: 200000             # ours: the smallest LBF task (2 agents, 1 item), for quick checks
+  prompt_config: &lbf
+    max_depth: 50                 # ours: lbforaging's 50-step episodes (epymarl README time_limit 50)
+    prune_depth: 25               # ours: half of max_depth, as Table 3's 13 of 25
+    sample_width: 15              # Table 3's value for every task
+    prune_width: 7                # Table 3's value for every task
+    predictor_train_interval: 400 # Table 3's value for every task
+
+lbf-8x8-2p-2f-coop:
+  n_timesteps: 1000000            # ours: the epymarl comparison's budget (at least 1M steps)
+  prompt_config: *lbf
+
+lbf-2s-8x8-2p-2f-coop:
+  n_timesteps: 1000000            # ours: as lbf-8x8-2p-2f-coop
+  prompt_config: *lbf
+
+lbf-10x10-3p-3f:
+  n_timesteps: 1000000            # ours: as lbf-8x8-2p-2f-coop
+  prompt_config: *lbf
+
+lbf-2s-10x10-3p-3f:
+  n_timesteps: 1000000            # ours: as lbf-8x8-2p-2f-coop
+  prompt_config: *lbf
+
+rware-tiny-2ag:
+  n_timesteps: 2000000            # ours: RWARE's rewards are sparser than LBF's
+  prompt_config: &rware
+    max_depth: 100                # ours: the first 100 of the 500 steps (epymarl README time_limit 500)
+    prune_depth: 50               # ours: half of max_depth
+    sample_width: 15              # Table 3's value for every task
+    prune_width: 7                # Table 3's value for every task
+    predictor_train_interval: 400 # Table 3's value for every task
+
+rware-tiny-4ag:
+  n_timesteps: 2000000            # ours: as rware-tiny-2ag
+  prompt_config: *rware
+
+rware-small-4ag:
+  n_timesteps: 2000000            # ours: as rware-tiny-2ag
+  prompt_config: *rware
+
+# spread-3's exploration-bound variants: spread-3's settings (Table 3 Spread), its budget.
+spread-3-fixed:
+  n_timesteps: 200000             # ours: as spread-3
+  prompt_config: *spread          # Table 3 (Spread), as spread-3
+
+spread-3-sparse:
+  n_timesteps: 200000             # ours: as spread-3
+  prompt_config: *spread          # Table 3 (Spread), as spread-3
