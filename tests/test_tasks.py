@@ -8,6 +8,8 @@ import pytest
 from test_vector_env import play_against_tasks
 
 from sb3_ctx.envs import FAMILIES, TaskFamily, make_task, make_vec_task, parse_task_id, pattern_parser
+from sb3_ctx.envs.demo import random_task_returns
+from sb3_ctx.envs.gymnasium_task import GymnasiumTask
 from sb3_ctx.envs.spread_variants import DEFAULT_FIXED_STARTS, SPARSE_RADIUS, fixed_starts
 from sb3_ctx.envs.suite import register_family
 from sb3_ctx.envs.vector import Mpe2VecTask
@@ -243,3 +245,15 @@ def test_a_registered_family_is_known_everywhere(monkeypatch: pytest.MonkeyPatch
     assert (vec.n_agents, vec.episode_limit) == (3, 25)
     with pytest.raises(ValueError, match="does not match lbfx-N"):
         make_task("lbfx-x")
+
+
+def test_random_baseline_takes_only_available_actions(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = GymnasiumTask.step
+
+    def checked_step(self: GymnasiumTask, actions: np.ndarray) -> tuple:
+        assert self.avail_actions()[np.arange(self.n_agents), actions].all()
+        return original(self, actions)
+
+    monkeypatch.setattr(GymnasiumTask, "step", checked_step)
+    returns = random_task_returns("lbf-5x5-2p-1f", 10)
+    assert returns.shape == (10,) and (returns > 0).any()

@@ -19,7 +19,7 @@ DEMO_GYM_TASKS = ("spread-1",)
 
 def random_task_returns(task_id: str, n_episodes: int, seed: int = 0) -> np.ndarray:
     """
-    Team returns of a uniformly random joint policy.
+    Team returns of a uniformly random joint policy (uniform over the available actions where a task has masks).
 
     :param task_id: A task of the suite.
     :param n_episodes: Episodes, seeded ``seed, seed + 1, ...``.
@@ -33,7 +33,11 @@ def random_task_returns(task_id: str, n_episodes: int, seed: int = 0) -> np.ndar
         task.reset(seed=seed + episode)
         done = False
         while not done:
-            _, _, reward, terminated, truncated, _ = task.step(rng.integers(task.n_actions, size=task.n_agents))
+            if task.has_action_masks:
+                actions = np.array([rng.choice(np.flatnonzero(row)) for row in task.avail_actions()])
+            else:
+                actions = rng.integers(task.n_actions, size=task.n_agents)
+            _, _, reward, terminated, truncated, _ = task.step(actions)
             returns[episode] += reward
             done = terminated or truncated
     return returns
