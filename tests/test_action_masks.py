@@ -15,6 +15,7 @@ from marl.learners import QLearner
 from marl.modules import VDNMixer
 from marl.runner import ParallelRunner
 from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.resume import set_global_rng_state
 from sb3_ctx.envs import make_task, make_vec_task
 from sb3_ctx.envs.vector import Mpe2VecTask
 from sb3_ctx.prompting.trajectory import Trajectory
@@ -163,3 +164,17 @@ def test_qmix_and_iql_train_on_lbf_and_save_and_load(algorithm: type, tmp_path) 
     masks = task.avail_actions()
     actions, _ = loaded.predict(obs, action_masks=masks)
     assert is_available(masks, actions).all()
+
+
+def test_training_state_on_a_masked_task_resumes_exactly(tmp_path) -> None:
+    model = QMIX("lbf-5x5-2p-1f", seed=3, n_envs=2, batch_size=4, buffer_size=30, hidden_dim=8)
+    model.learn(250)  # mid-episode in both envs: the unfinished episodes' masks travel with the runner
+    model.save_training_state(tmp_path / "state.pkl")
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    resumed, extra = QMIX.load_training_state(tmp_path / "state.pkl", tmp_path / "buffer.pkl")
+    model.learn(250, reset_num_timesteps=False)
+    set_global_rng_state(extra["rng"])
+    resumed.learn(250, reset_num_timesteps=False)
+    np.testing.assert_array_equal(resumed.episode_storage.avail_actions, model.episode_storage.avail_actions)
+    np.testing.assert_array_equal(resumed.episode_storage.actions, model.episode_storage.actions)
+    np.testing.assert_array_equal(resumed.runner.avail, model.runner.avail)
