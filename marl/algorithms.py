@@ -94,6 +94,10 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     :param optim_eps: RMSprop's epsilon (pymarl: 1e-5); unused by Adam.
     :param gradient_steps: Gradient steps (each on a freshly sampled batch) every time training is due (1, as
         pymarl and epymarl; ``n_envs`` keeps the updates per env step of a single env with ``n_envs`` envs).
+    :param time_limit_bootstrap: Bootstrap the TD target through the time limit (default); ``False`` makes the
+        last step of every episode terminal, as epymarl's MPE wrapper does (Pardo et al. 2018).
+    :param layer_norm: LayerNorm on the agent network's hidden layers (and QMIX's hypernetworks), which bounds
+        the Q-values' extrapolation (RLPD, Ball et al. 2023); off by default.
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -137,6 +141,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         optim_alpha: float = 0.99,
         optim_eps: float = 1e-5,
         gradient_steps: int = 1,
+        time_limit_bootstrap: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -169,6 +175,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             ("standardise_rewards", standardise_rewards),
             ("obs_agent_id", obs_agent_id),
             ("obs_last_action", obs_last_action),
+            ("time_limit_bootstrap", time_limit_bootstrap),
+            ("layer_norm", layer_norm),
         ):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
@@ -203,6 +211,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.learning_starts = learning_starts
         self.train_every_episodes = train_every_episodes
         self.gradient_steps = gradient_steps
+        self.time_limit_bootstrap = time_limit_bootstrap
+        self.layer_norm = layer_norm
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -245,6 +255,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             obs_agent_id=self.obs_agent_id,
             obs_last_action=self.obs_last_action,
             device=self.device,
+            layer_norm=self.layer_norm,
         )
         self.learner = QLearner(
             self.controller,
@@ -259,6 +270,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             optim_alpha=self.optim_alpha,
             optim_eps=self.optim_eps,
             standardise_rewards=self.standardise_rewards,
+            time_limit_bootstrap=self.time_limit_bootstrap,
         )
         # The suite's states are the agents' observations joined: stored once (half the replay's memory).
         joined = self.state_dim == self.n_agents * self.obs_dim
@@ -419,7 +431,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         """
         One gradient step on a uniformly sampled batch of ``batch_size`` stored episodes.
 
-        :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_mean``, ``target_mean``,
+        :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean``,
             ``grad_norm``), also recorded under ``train/``.
         """
         indices = self.episode_storage.sample_indices(self.batch_size, self._rng)
@@ -526,6 +538,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "optimizer": self.optimizer,
             "optim_alpha": self.optim_alpha,
             "optim_eps": self.optim_eps,
+            "time_limit_bootstrap": self.time_limit_bootstrap,
+            "layer_norm": self.layer_norm,
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -687,7 +701,12 @@ class QMIX(MultiAgentAlgorithm):
 
     def _make_mixer(self) -> nn.Module:
         return QMixer(
-            self.n_agents, self.state_dim, self.mixing_embed_dim, self.hypernet_hidden_dim, self.hypernet_layers
+            self.n_agents,
+            self.state_dim,
+            self.mixing_embed_dim,
+            self.hypernet_hidden_dim,
+            self.hypernet_layers,
+            layer_norm=self.layer_norm,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

@@ -53,6 +53,7 @@ class MultiAgentController:
     :param obs_agent_id: Append the agent id one-hot to the input.
     :param obs_last_action: Append the agent's previous action one-hot to the input.
     :param device: Torch device of the network.
+    :param layer_norm: LayerNorm on the agent network's hidden layers (see :class:`RecurrentQNetwork`).
     """
 
     def __init__(
@@ -64,6 +65,7 @@ class MultiAgentController:
         obs_agent_id: bool = True,
         obs_last_action: bool = True,
         device: th.device | str = "cpu",
+        layer_norm: bool = False,
     ) -> None:
         self.n_agents = n_agents
         self.obs_dim = obs_dim
@@ -72,7 +74,7 @@ class MultiAgentController:
         self.obs_last_action = obs_last_action
         self.device = th.device(device)
         input_dim = obs_dim + (n_actions if obs_last_action else 0) + (n_agents if obs_agent_id else 0)
-        self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim).to(self.device)
+        self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim, layer_norm=layer_norm).to(self.device)
         # Step inputs are written in place into one preallocated array per batch size.
         self._step_inputs: dict[int, np.ndarray] = {}
         # Whole-sequence GRUs sharing the parameters of each network's GRU cell (online and target).
@@ -198,8 +200,8 @@ class MultiAgentController:
         gru = self._sequence_grus.get(network)
         if gru is None:
             gru = self._sequence_grus[network] = sequence_gru(network.rnn)
-        states, _ = gru(th.relu(network.embed(inputs)))
-        return network.q_head(states)
+        states, _ = gru(network.features(inputs))
+        return network.head(states)
 
 
 def sequence_gru(cell: nn.GRUCell) -> nn.GRU:

@@ -35,6 +35,18 @@ def td_targets(rewards: th.Tensor, terminated: th.Tensor, next_values: th.Tensor
     return rewards + gamma * (1.0 - terminated.to(rewards.dtype)) * next_values
 
 
+def episode_ends(filled: np.ndarray) -> np.ndarray:
+    """
+    The last real step of every padded episode (where it terminated or the time limit cut it).
+
+    :param filled: ``[batch, time]`` booleans of the real transitions.
+    :return: ``[batch, time]`` booleans, True on each episode's last real transition.
+    """
+    following = np.zeros_like(filled)
+    following[:, :-1] = filled[:, 1:]
+    return filled & ~following
+
+
 #: The optimisers a learner can use.
 OPTIMIZERS = ("adam", "rmsprop")
 
@@ -81,6 +93,9 @@ class QLearner:
     :param optimizer: ``"adam"`` (epymarl's, the default) or ``"rmsprop"`` (the original pymarl's).
     :param optim_alpha: RMSprop's smoothing constant (pymarl ``optim_alpha``: 0.99); unused by Adam.
     :param optim_eps: RMSprop's epsilon (pymarl ``optim_eps``: 1e-5); unused by Adam (torch's default eps).
+    :param time_limit_bootstrap: Bootstrap through a time-limit truncation (the default: a time limit is not a
+        terminal state). ``False`` treats the end of every episode as terminal, as epymarl's MPE wrapper does
+        (Pardo et al. 2018, "Time Limits in Reinforcement Learning", discuss both readings).
     """
 
     def __init__(
@@ -97,6 +112,7 @@ class QLearner:
         optimizer: str = "adam",
         optim_alpha: float = 0.99,
         optim_eps: float = 1e-5,
+        time_limit_bootstrap: bool = True,
     ) -> None:
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
@@ -108,6 +124,7 @@ class QLearner:
         self.target_update_interval = target_update_interval
         self.tau = tau
         self.max_grad_norm = max_grad_norm
+        self.time_limit_bootstrap = time_limit_bootstrap
         self.target_agent = copy.deepcopy(controller.agent).requires_grad_(False)
         self.target_mixer = None if self.mixer is None else copy.deepcopy(self.mixer).requires_grad_(False)
         self.params = list(controller.agent.parameters())
@@ -138,7 +155,8 @@ class QLearner:
         states = obs.flatten(2) if stored_states is None else stored_states.transpose(0, 1)
         actions = th.as_tensor(batch.actions, device=device).transpose(0, 1)
         rewards = th.as_tensor(self._scaled_rewards(batch), device=device).transpose(0, 1)
-        terminated = th.as_tensor(batch.terminated, device=device).transpose(0, 1)
+        ends = batch.terminated if self.time_limit_bootstrap else episode_ends(batch.filled)
+        terminated = th.as_tensor(ends, device=device).transpose(0, 1)
         mask = th.as_tensor(batch.filled, device=device).transpose(0, 1).float()
         steps, size, n_agents = actions.shape
 
@@ -172,7 +190,10 @@ class QLearner:
 
         :param batch: Padded episodes.
         :param episode_num: Episodes played so far (the hard target update counts episodes, as pymarl).
-        :return: ``loss``, ``td_error_abs``, ``q_taken_mean``, ``target_mean`` and ``grad_norm``.
+        :return: ``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean`` and ``grad_norm``. The
+            two means are per agent and real transition, as pymarl's ``q_taken_mean`` and ``target_mean`` (with a
+            mixer, ``Q_tot`` divided by the number of agents); logs written before they were renamed hold
+            ``q_taken_mean`` and ``target_mean``, the same means of ``Q_tot`` not divided.
         """
         if self.reward_rms is not None:
             # Statistics of the real (unpadded) sampled rewards, updated before use, as epymarl does.
@@ -189,12 +210,14 @@ class QLearner:
         elif episode_num - self.last_target_update_episode >= self.target_update_interval:
             self.update_targets()
             self.last_target_update_episode = episode_num
+        # IQL's terms are per agent already; a mixer's Q_tot shares out over the agents.
+        per_agent = n_real if self.mixer is None else n_real * self.controller.n_agents
         with th.no_grad():
             return {
                 "loss": loss.item(),
                 "td_error_abs": (td_error.abs().sum() / n_real).item(),
-                "q_taken_mean": ((terms.chosen * terms.mask).sum() / n_real).item(),
-                "target_mean": ((terms.targets * terms.mask).sum() / n_real).item(),
+                "q_taken_agent_mean": ((terms.chosen * terms.mask).sum() / per_agent).item(),
+                "target_agent_mean": ((terms.targets * terms.mask).sum() / per_agent).item(),
                 "grad_norm": float(grad_norm),
             }
 

@@ -267,7 +267,7 @@ def test_logger_writes_the_documented_keys(tmp_path):
         "rollout/exploration_rate",
         "train/loss",
         "train/td_error_abs",
-        "train/q_taken_mean",
+        "train/q_taken_agent_mean",
         "train/grad_norm",
         "time/fps",
         "time/episodes",

@@ -229,7 +229,7 @@ def test_train_clips_gradients_and_standardises_rewards():
     learner = QLearner(MultiAgentController(N_AGENTS, OBS_DIM, N_ACTIONS, hidden_dim=8), QMixer(N_AGENTS, 6))
     learner.max_grad_norm = 1e-3
     stats = learner.train(hand_batch(), 0)
-    assert set(stats) == {"loss", "td_error_abs", "q_taken_mean", "target_mean", "grad_norm"}
+    assert set(stats) == {"loss", "td_error_abs", "q_taken_agent_mean", "target_agent_mean", "grad_norm"}
     # The reported norm is the one before clipping; the gradients the optimiser used were clipped to 1e-3.
     assert stats["grad_norm"] > 1e-3
     clipped = th.sqrt(sum((p.grad**2).sum() for p in learner.params))

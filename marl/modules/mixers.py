@@ -34,6 +34,8 @@ class QMixer(nn.Module):
     :param hypernet_hidden_dim: Hidden width of the 2-layer weight hypernetworks (64 in pymarl/epymarl).
     :param hypernet_layers: 2 (pymarl's ``qmix.yaml``, epymarl) or 1 (one linear layer each: pymarl's default,
         which ``qmix_beta.yaml`` keeps by not setting ``hypernet_layers``).
+    :param layer_norm: LayerNorm before the ReLU of every hidden layer (the 2-layer hypernetworks' and the
+        state value's), as RLPD (Ball et al. 2023) normalises its critic; off: pymarl's mixer.
     """
 
     def __init__(
@@ -43,6 +45,7 @@ class QMixer(nn.Module):
         embed_dim: int = 32,
         hypernet_hidden_dim: int = 64,
         hypernet_layers: int = 2,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         if hypernet_layers not in (1, 2):
@@ -51,17 +54,20 @@ class QMixer(nn.Module):
         self.state_dim = state_dim
         self.embed_dim = embed_dim
 
+        def two_layers(hidden_dim: int, out_dim: int) -> nn.Module:
+            # The LayerNorm is only inserted when on, so the state dict keys of a plain mixer stay pymarl's.
+            norm = [nn.LayerNorm(hidden_dim)] if layer_norm else []
+            return nn.Sequential(nn.Linear(state_dim, hidden_dim), *norm, nn.ReLU(), nn.Linear(hidden_dim, out_dim))
+
         def hypernetwork(out_dim: int) -> nn.Module:
             if hypernet_layers == 1:
                 return nn.Linear(state_dim, out_dim)
-            return nn.Sequential(
-                nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, out_dim)
-            )
+            return two_layers(hypernet_hidden_dim, out_dim)
 
         self.hyper_w1 = hypernetwork(embed_dim * n_agents)
         self.hyper_w2 = hypernetwork(embed_dim)
         self.hyper_b1 = nn.Linear(state_dim, embed_dim)
-        self.value = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
+        self.value = two_layers(embed_dim, 1)
 
     def forward(self, agent_qs: th.Tensor, states: th.Tensor) -> th.Tensor:
         """

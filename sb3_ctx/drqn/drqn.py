@@ -31,6 +31,8 @@ from sb3_ctx.drqn.policies import GruQPolicy, check_drqn_spaces
 SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
 
 LOSSES: dict[str, Any] = {"huber": F.smooth_l1_loss, "mse": F.mse_loss}
+#: Buffer arguments that DRQN sets from its own: the buffer's name and DRQN's.
+BUFFER_KWARGS_OWNED = {"sequence_length": "sequence_length", "handle_timeout_termination": "time_limit_bootstrap"}
 
 
 class DRQN(OffPolicyAlgorithm, ResumableTraining):
@@ -62,7 +64,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param gradient_steps: Gradient steps after each rollout (``-1``: as many as env steps collected).
     :param replay_buffer_class: :class:`EpisodeSequenceBuffer` or a subclass.
     :param replay_buffer_kwargs: Extra arguments of the buffer (``max_episode_length`` when the env has no
-        time limit, ``burn_in``, ``handle_timeout_termination``); ``sequence_length`` is set here instead.
+        time limit, ``burn_in``); ``sequence_length`` and ``time_limit_bootstrap`` are set here instead.
     :param target_update_interval: Update the target network every this many env steps.
     :param exploration_fraction: Fraction of the training run over which epsilon decays.
     :param exploration_initial_eps: Initial epsilon.
@@ -77,6 +79,9 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     :param verbose: 0 silent, 1 info, 2 debug.
     :param seed: Seed of the random generators.
     :param device: Torch device (``"auto"``: CUDA when available).
+    :param time_limit_bootstrap: Bootstrap the TD target through a time-limit truncation (the default, SB3's
+        ``handle_timeout_termination``); ``False`` stores every time-limit end as terminal, as epymarl's MPE
+        wrapper does (Pardo et al. 2018, "Time Limits in Reinforcement Learning").
     :param _init_setup_model: Whether to build the networks and the buffer now (``load`` passes False).
     """
 
@@ -115,6 +120,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         verbose: int = 0,
         seed: int | None = None,
         device: th.device | str = "auto",
+        time_limit_bootstrap: bool = True,
         _init_setup_model: bool = True,
     ) -> None:
         self._check_policy(policy)
@@ -122,8 +128,11 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
             raise ValueError(
                 f"DRQN replay_buffer_class must be EpisodeSequenceBuffer or a subclass, got {replay_buffer_class!r}"
             )
-        if replay_buffer_kwargs and "sequence_length" in replay_buffer_kwargs:
-            raise ValueError("Pass sequence_length to DRQN itself, not in replay_buffer_kwargs")
+        for name, owner in BUFFER_KWARGS_OWNED.items():
+            if replay_buffer_kwargs and name in replay_buffer_kwargs:
+                raise ValueError(f"Pass {owner} to DRQN itself, not {name} in replay_buffer_kwargs")
+        if not isinstance(time_limit_bootstrap, bool):
+            raise ValueError(f"DRQN time_limit_bootstrap must be True or False, got {time_limit_bootstrap!r}")
         _check_hyperparameters(
             learning_rate=learning_rate,
             buffer_size=buffer_size,
@@ -176,6 +185,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         self.double_q = double_q
         self.loss = loss
         self.sequence_length = sequence_length
+        self.time_limit_bootstrap = time_limit_bootstrap
         self.exploration_rate = 0.0
         self._n_calls = 0
         # The recurrent state of the training envs, [n_envs, hidden_dim]; set up by _setup_learn.
@@ -194,6 +204,8 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
     def _setup_model(self) -> None:
         kwargs = dict(self.replay_buffer_kwargs)
         kwargs["sequence_length"] = self.sequence_length
+        # The buffer records how each episode ended: a time-limit end terminal unless it bootstraps.
+        kwargs["handle_timeout_termination"] = self.time_limit_bootstrap
         if "max_episode_length" not in kwargs:
             kwargs["max_episode_length"] = self._env_episode_limit()
         self.replay_buffer_kwargs = kwargs

@@ -45,6 +45,7 @@ class GruQPolicy(BasePolicy):
     :param net_arch: SB3-style alternative to ``hidden_dim``: a one-element list ``[hidden_dim]``.
     :param optimizer_class: The optimizer, ``th.optim.Adam`` by default (epymarl).
     :param optimizer_kwargs: Keyword arguments of the optimizer, except the learning rate.
+    :param layer_norm: LayerNorm on the network's hidden layers (RLPD, Ball et al. 2023; off by default).
     """
 
     action_space: spaces.Discrete
@@ -59,6 +60,7 @@ class GruQPolicy(BasePolicy):
         net_arch: list[int] | None = None,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        layer_norm: bool = False,
     ) -> None:
         check_drqn_spaces(observation_space, action_space)
         if net_arch is not None:
@@ -77,8 +79,9 @@ class GruQPolicy(BasePolicy):
         self.hidden_dim = int(hidden_dim)
         self.obs_dim = int(np.prod(observation_space.shape))
         self.n_actions = int(action_space.n)
-        self.q_net = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim)
-        self.q_net_target = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim)
+        self.layer_norm = bool(layer_norm)
+        self.q_net = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim, self.layer_norm)
+        self.q_net_target = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim, self.layer_norm)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.train(False)
         self.optimizer = self.optimizer_class(self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
@@ -115,12 +118,12 @@ class GruQPolicy(BasePolicy):
         """
         network = self.q_net_target if target else self.q_net
         cell = network.rnn
-        embedded = th.relu(network.embed(obs))
+        embedded = network.features(obs)
         hidden = network.initial_hidden(obs.shape[0], obs.device).unsqueeze(0)
         weights = [cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh]
         # torch.gru(input, hx, params, has_biases, num_layers, dropout, train, bidirectional, batch_first)
         states, _ = th.gru(embedded, hidden, weights, True, 1, 0.0, network.training, False, True)
-        return network.q_head(states)
+        return network.head(states)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         """Greedy actions of a first episode step, from a zero recurrent state (use :meth:`predict` for more)."""
@@ -179,6 +182,7 @@ class GruQPolicy(BasePolicy):
             lr_schedule=self._dummy_schedule,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
+            layer_norm=self.layer_norm,
         )
         return data
 
