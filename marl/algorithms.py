@@ -33,13 +33,14 @@ from marl.learners import OPTIMIZERS, QLearner
 from marl.modules import QMixer, VDNMixer
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
-from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
 from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.trajectory import Trajectory
 
 # Bumped when the layout of a saved model changes.
 SAVE_FORMAT_VERSION = 1
@@ -47,6 +48,8 @@ SAVE_FORMAT_VERSION = 1
 DEFAULT_ENV_BACKEND = "vector"
 #: The ``env_backend`` of what was made before the option existed (saved models, run configs, plans): mpe2 envs.
 LEGACY_ENV_BACKEND = "mpe2"
+#: Name prefix of the prompted episodes' buffer's arrays in a saved replay buffer (``prompt_data="separate"``).
+PRIOR_PREFIX = "prior_"
 
 
 class MultiAgentAlgorithm(ResumableTraining, ABC):
@@ -271,16 +274,34 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             optim_eps=self.optim_eps,
             standardise_rewards=self.standardise_rewards,
             time_limit_bootstrap=self.time_limit_bootstrap,
+            **self._guided_learning(),
         )
         # The suite's states are the agents' observations joined: stored once (half the replay's memory).
         joined = self.state_dim == self.n_agents * self.obs_dim
         self.episode_storage = EpisodeStorage(
             self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, state_from_obs=joined
         )
+        # prompt_data "separate" (RLPD): the episodes the predictor acted in have their own buffer.
+        separate = self.prompt_config is not None and self.prompt_config.prompt_data == "separate"
+        self.prior_storage = (
+            EpisodeStorage(*self.episode_storage.state_dict()["shape"], state_from_obs=joined) if separate else None
+        )
         self.exploration_schedule = LinearSchedule(self.epsilon_start, self.epsilon_finish, self.epsilon_anneal_time)
         self.exploration_rate = self.exploration_schedule(0)
         self.prompter = self._make_prompter()
         self.runner = ParallelRunner(envs, self.controller, prompter=self.prompter)
+
+    def _guided_learning(self) -> dict[str, Any]:
+        """The learner's settings for what the predictor chose (none without prompting: the learner's defaults)."""
+        config = self.prompt_config
+        if config is None:
+            return {}
+        return {
+            "n_step": config.n_step,
+            "prefix_in_td": config.prefix_in_td,
+            "margin_loss": config.margin_loss,
+            "margin": config.margin,
+        }
 
     def _make_prompter(self) -> ContextualPrompter | None:
         if self.prompt is None:
@@ -410,7 +431,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             result = self.runner.step(self.exploration_rate, self._rng)
             self.num_timesteps += self.n_envs
             for trajectory in result.finished:
-                self.episode_storage.add(trajectory)
+                self._storage_for(trajectory).add(trajectory)
                 self.ep_info_buffer.append((trajectory.episode_return(), trajectory.length))
                 self._episode_num += 1
                 finished_episodes += 1
@@ -424,8 +445,16 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         callback.on_rollout_end()
         return True, finished_episodes
 
+    def _storage_for(self, trajectory: Trajectory) -> EpisodeStorage:
+        """The learner's own buffer, or with ``prompt_data="separate"`` the prompted one for a prompted episode."""
+        prompted = trajectory.prompted is not None and bool(trajectory.prompted.any())
+        return self.prior_storage if self.prior_storage is not None and prompted else self.episode_storage
+
+    def _stored_episodes(self) -> int:
+        return len(self.episode_storage) + (0 if self.prior_storage is None else len(self.prior_storage))
+
     def _can_train(self) -> bool:
-        return len(self.episode_storage) >= self.batch_size and self.num_timesteps >= self.learning_starts
+        return self._stored_episodes() >= self.batch_size and self.num_timesteps >= self.learning_starts
 
     def train(self) -> dict[str, float]:
         """
@@ -434,12 +463,28 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean``,
             ``grad_norm``), also recorded under ``train/``.
         """
-        indices = self.episode_storage.sample_indices(self.batch_size, self._rng)
-        stats = self.learner.train(self.episode_storage.batch(indices), self._episode_num)
+        stats = self.learner.train(self._sample_batch(), self._episode_num)
         for key, value in stats.items():
             self.logger.record_mean(f"train/{key}", value)
         self.logger.record("train/n_updates", self.learner.n_updates, exclude="tensorboard")
         return stats
+
+    def _sample_batch(self) -> EpisodeBatch:
+        """
+        ``batch_size`` episodes drawn uniformly from the buffer; with ``prompt_data="separate"``, ``prior_ratio`` of
+        them from the prompted episodes' buffer (RLPD's symmetric sampling), all from the other while one is empty.
+        """
+        own, prior = self.episode_storage, self.prior_storage
+        if prior is None:
+            return own.batch(own.sample_indices(self.batch_size, self._rng))
+        n_prior = round(self.prompt_config.prior_ratio * self.batch_size)  # type: ignore[union-attr]
+        n_prior = 0 if len(prior) == 0 else self.batch_size if len(own) == 0 else n_prior
+        parts = [
+            storage.batch(storage.sample_indices(size, self._rng))
+            for storage, size in ((own, self.batch_size - n_prior), (prior, n_prior))
+            if size > 0
+        ]
+        return join_batches(parts)
 
     def _dump_logs(self) -> None:
         elapsed = max((time.time_ns() - self.start_time) / 1e9, 1e-9)
@@ -612,20 +657,19 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
 
     def save_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """
-        Save the episode replay buffer (an ``.npz`` archive, written atomically, to exactly ``path``).
+        Save the episode replay buffer (an ``.npz`` archive, written atomically, to exactly ``path``); with
+        ``prompt_data="separate"`` the prompted episodes' buffer too, its arrays named ``prior_<name>``.
 
         :param path: Target file (SB3's ``CheckpointCallback`` passes a ``.pkl`` name; the content is npz).
         """
-        state = self.episode_storage.state_dict()
-        arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
-        arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
-        arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
-        arrays["state_from_obs"] = np.asarray(state["state_from_obs"])
+        arrays = _storage_arrays(self.episode_storage)
+        if self.prior_storage is not None:
+            arrays.update({PRIOR_PREFIX + name: value for name, value in _storage_arrays(self.prior_storage).items()})
         write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))
 
     def load_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """
-        Replace the replay buffer with one saved by :meth:`save_replay_buffer`.
+        Replace the replay buffer (and a saved prompted episodes' buffer) with what :meth:`save_replay_buffer` saved.
 
         :param path: The file.
         """
@@ -633,19 +677,21 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         try:
             with np.load(path, allow_pickle=False) as archive:
                 data = {name: archive[name] for name in archive.files}
-            data["shape"] = tuple(int(v) for v in data["shape"])
-            data["n_added"] = int(data["n_added"])
-            storage = EpisodeStorage.from_state_dict(data, copy=False)  # the loaded arrays, held once
+            prior = {name[len(PRIOR_PREFIX) :]: data.pop(name) for name in list(data) if name.startswith(PRIOR_PREFIX)}
+            storages = [_storage_from_arrays(part) for part in (data, prior) if part]
         except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not a replay buffer saved by marl: {error}") from error
         expected = (self.episode_limit, self.n_agents, self.obs_dim, self.state_dim)
-        found = (storage.max_length, storage.n_agents, storage.obs_dim, storage.state_dim)
-        if found != expected:
-            raise ValueError(
-                f"{path} holds episodes of (max_length, n_agents, obs_dim, state_dim) = {found}, "
-                f"this model needs {expected}"
-            )
-        self.episode_storage = storage
+        for storage in storages:
+            found = (storage.max_length, storage.n_agents, storage.obs_dim, storage.state_dim)
+            if found != expected:
+                raise ValueError(
+                    f"{path} holds episodes of (max_length, n_agents, obs_dim, state_dim) = {found}, "
+                    f"this model needs {expected}"
+                )
+        self.episode_storage = storages[0]
+        if self.prior_storage is not None and len(storages) > 1:
+            self.prior_storage = storages[1]
 
 
 class IQL(MultiAgentAlgorithm):
@@ -732,6 +778,22 @@ def _check_float(name: str, value: Any, low: float, high: float, low_open: bool 
     if not ok:
         bound = f"{'>' if low_open else '>='} {low}" + ("" if high == math.inf else f" and <= {high}")
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+
+
+def _storage_arrays(storage: EpisodeStorage) -> dict[str, np.ndarray]:
+    """An episode storage as the named arrays of a saved replay buffer."""
+    state = storage.state_dict()
+    arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
+    arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
+    arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
+    arrays["state_from_obs"] = np.asarray(state["state_from_obs"])
+    return arrays
+
+
+def _storage_from_arrays(data: dict[str, np.ndarray]) -> EpisodeStorage:
+    """Inverse of :func:`_storage_arrays`, holding the loaded arrays once."""
+    data = {**data, "shape": tuple(int(v) for v in data["shape"]), "n_added": int(data["n_added"])}
+    return EpisodeStorage.from_state_dict(data, copy=False)
 
 
 def _existing(path: str | os.PathLike[str], suffix: str) -> Path:

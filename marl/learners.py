@@ -35,6 +35,54 @@ def td_targets(rewards: th.Tensor, terminated: th.Tensor, next_values: th.Tensor
     return rewards + gamma * (1.0 - terminated.to(rewards.dtype)) * next_values
 
 
+def n_step_targets(
+    rewards: th.Tensor, terminated: th.Tensor, next_values: th.Tensor, filled: th.Tensor, gamma: float, n_step: int
+) -> th.Tensor:
+    """
+    n-step targets ``y_t = sum_{k<m} gamma^k r_{t+k} + gamma^m (1 - terminated) Q_target(next of t+m-1)``, with
+    ``m = n_step`` or the steps left in the episode if fewer (DQfD's n-step return, Hester et al. 2018).
+
+    :param rewards: ``[T, batch]`` team rewards, time-major.
+    :param terminated: ``[T, batch]`` booleans, True on a terminal last step.
+    :param next_values: Target values of the next step, ``[T, batch]`` or ``[T, batch, n_agents]`` (IQL).
+    :param filled: ``[T, batch]`` booleans of the real transitions.
+    :param gamma: Discount factor.
+    :param n_step: Steps of reward, ``>= 1`` (1: :func:`td_targets`).
+    :return: Targets shaped like ``next_values``.
+    """
+    targets = td_targets(rewards, terminated, next_values, gamma)
+    if n_step == 1:
+        return targets
+    following = th.zeros_like(filled)
+    following[:-1] = filled[1:]
+    if next_values.dim() == rewards.dim() + 1:
+        rewards, terminated, following = rewards.unsqueeze(-1), terminated.unsqueeze(-1), following.unsqueeze(-1)
+    keep = gamma * (1.0 - terminated.to(rewards.dtype))
+    for _ in range(n_step - 1):
+        # y^(k)_t = r_t + gamma * (y^(k-1)_{t+1}, or the bootstrap where the episode ends at t).
+        later = th.cat([targets[1:], th.zeros_like(targets[:1])])
+        targets = rewards + keep * th.where(following, later, next_values)
+    return targets
+
+
+def margin_loss(utilities: th.Tensor, actions: th.Tensor, chosen: th.Tensor, margin: float) -> th.Tensor:
+    """
+    DQfD's large-margin loss ``max_a [Q(s, a) + margin * (a != a_E)] - Q(s, a_E)`` (Hester et al. 2018, Eq. 2),
+    averaged over the agent-steps whose demonstrated action ``a_E`` the predictor chose.
+
+    :param utilities: ``[..., n_actions]`` agent utilities.
+    :param actions: ``[...]`` the actions taken.
+    :param chosen: ``[...]`` booleans: where the predictor chose them (and the step is real).
+    :param margin: The margin.
+    :return: The mean loss (0 when nothing was chosen by the predictor).
+    """
+    taken = utilities.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+    margins = th.full_like(utilities, margin).scatter_(-1, actions.unsqueeze(-1), 0.0)
+    excess = (utilities + margins).max(dim=-1).values - taken
+    weight = chosen.to(utilities.dtype)
+    return (excess * weight).sum() / weight.sum().clamp(min=1.0)
+
+
 def episode_ends(filled: np.ndarray) -> np.ndarray:
     """
     The last real step of every padded episode (where it terminated or the time limit cut it).
@@ -58,12 +106,15 @@ class TDTerms:
 
     :param chosen: Q-values of the actions taken (``Q_tot`` with a mixer), with gradient.
     :param targets: TD targets, without gradient.
-    :param mask: 1.0 on real transitions, 0.0 on padding, broadcast to the shape of ``chosen``.
+    :param mask: The TD weight: 1.0 on real transitions, 0.0 on padding (and, with ``prefix_in_td=False``, on the
+        steps the predictor chose), broadcast to the shape of ``chosen``.
+    :param margin: DQfD's large-margin loss (with gradient) when the learner has a ``margin_loss`` weight.
     """
 
     chosen: th.Tensor
     targets: th.Tensor
     mask: th.Tensor
+    margin: th.Tensor | None = None
 
     def loss(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """
@@ -96,6 +147,11 @@ class QLearner:
     :param time_limit_bootstrap: Bootstrap through a time-limit truncation (the default: a time limit is not a
         terminal state). ``False`` treats the end of every episode as terminal, as epymarl's MPE wrapper does
         (Pardo et al. 2018, "Time Limits in Reinforcement Learning", discuss both readings).
+    :param n_step: Steps of reward in the TD target (see :func:`n_step_targets`; 1: one-step).
+    :param prefix_in_td: Train the TD loss on the steps the contextual predictor chose (``False``: zero weight
+        there, as Jump-Start RL keeps the guide's roll-in out of the learner's loss).
+    :param margin_loss: Weight of DQfD's large-margin loss on the agent-steps the predictor chose (0: off).
+    :param margin: The margin of that loss (DQfD: 0.8).
     """
 
     def __init__(
@@ -113,6 +169,10 @@ class QLearner:
         optim_alpha: float = 0.99,
         optim_eps: float = 1e-5,
         time_limit_bootstrap: bool = True,
+        n_step: int = 1,
+        prefix_in_td: bool = True,
+        margin_loss: float = 0.0,
+        margin: float = 0.8,
     ) -> None:
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
@@ -125,6 +185,10 @@ class QLearner:
         self.tau = tau
         self.max_grad_norm = max_grad_norm
         self.time_limit_bootstrap = time_limit_bootstrap
+        self.n_step = n_step
+        self.prefix_in_td = prefix_in_td
+        self.margin_loss = margin_loss
+        self.margin = margin
         self.target_agent = copy.deepcopy(controller.agent).requires_grad_(False)
         self.target_mixer = None if self.mixer is None else copy.deepcopy(self.mixer).requires_grad_(False)
         self.params = list(controller.agent.parameters())
@@ -157,7 +221,10 @@ class QLearner:
         rewards = th.as_tensor(self._scaled_rewards(batch), device=device).transpose(0, 1)
         ends = batch.terminated if self.time_limit_bootstrap else episode_ends(batch.filled)
         terminated = th.as_tensor(ends, device=device).transpose(0, 1)
-        mask = th.as_tensor(batch.filled, device=device).transpose(0, 1).float()
+        filled = th.as_tensor(batch.filled, device=device).transpose(0, 1)
+        mask = filled.float()
+        # [T, batch, n_agents]: where the predictor chose the agent's action.
+        prompted = None if batch.prompted is None else th.as_tensor(batch.prompted, device=device).transpose(0, 1)
         steps, size, n_agents = actions.shape
 
         inputs = self.controller.sequence_inputs(obs, actions)
@@ -174,10 +241,17 @@ class QLearner:
             chosen = self.mixer(chosen, states[:-1])
             with th.no_grad():
                 next_values = self.target_mixer(next_values, states[1:])
-        targets = td_targets(rewards, terminated, next_values, self.gamma)
+        targets = n_step_targets(rewards, terminated, next_values, filled, self.gamma, self.n_step)
         if chosen.dim() == mask.dim() + 1:
             mask = mask.unsqueeze(-1).expand_as(chosen)
-        return TDTerms(chosen=chosen, targets=targets, mask=mask)
+        if not self.prefix_in_td and prompted is not None:
+            # A team step is the predictor's if any agent's action is (per agent for IQL).
+            guided = prompted if chosen.dim() == prompted.dim() else prompted.any(dim=-1)
+            mask = mask * (~guided).to(mask.dtype)
+        margin = None
+        if self.margin_loss > 0.0 and prompted is not None:
+            margin = margin_loss(q[:-1], actions, prompted & filled.unsqueeze(-1), self.margin)
+        return TDTerms(chosen=chosen, targets=targets, mask=mask, margin=margin)
 
     def _scaled_rewards(self, batch: EpisodeBatch) -> np.ndarray:
         if self.reward_rms is None:
@@ -200,6 +274,9 @@ class QLearner:
             self.reward_rms.update(batch.rewards[batch.filled].astype(np.float64))
         terms = self.compute_td(batch)
         loss, td_error, n_real = terms.loss()
+        td_loss = loss
+        if terms.margin is not None:
+            loss = loss + self.margin_loss * terms.margin
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = nn.utils.clip_grad_norm_(self.params, self.max_grad_norm)
@@ -213,13 +290,16 @@ class QLearner:
         # IQL's terms are per agent already; a mixer's Q_tot shares out over the agents.
         per_agent = n_real if self.mixer is None else n_real * self.controller.n_agents
         with th.no_grad():
-            return {
-                "loss": loss.item(),
+            stats = {
+                "loss": td_loss.item(),
                 "td_error_abs": (td_error.abs().sum() / n_real).item(),
                 "q_taken_agent_mean": ((terms.chosen * terms.mask).sum() / per_agent).item(),
                 "target_agent_mean": ((terms.targets * terms.mask).sum() / per_agent).item(),
                 "grad_norm": float(grad_norm),
             }
+            if terms.margin is not None:
+                stats["margin_loss"] = terms.margin.item()
+            return stats
 
     @th.no_grad()
     def update_targets(self, tau: float = 1.0) -> None:

@@ -22,6 +22,7 @@ import torch as th
 
 from marl.controller import MultiAgentController
 from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask
+from sb3_ctx.prompting.styles import prompt_style
 from sb3_ctx.prompting.trajectory import Trajectory
 
 
@@ -45,8 +46,6 @@ class Prompter(Protocol):
     prompt_style: str
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def guidance(self, obs: np.ndarray) -> dict[str, np.ndarray]: ...
 
     def observe(self, next_obs: np.ndarray) -> None: ...
 
@@ -87,6 +86,7 @@ class EpisodeRecorder:
         self.state = np.zeros((n_envs, episode_limit + 1, state_dim), dtype=np.float32)
         self.actions = np.zeros((n_envs, episode_limit, n_agents), dtype=np.int64)
         self.rewards = np.zeros((n_envs, episode_limit), dtype=np.float32)
+        self.prompted = np.zeros((n_envs, episode_limit, n_agents), dtype=bool)
         self.steps = np.zeros(n_envs, dtype=np.int64)
         self._envs = np.arange(n_envs)
 
@@ -100,10 +100,22 @@ class EpisodeRecorder:
         """
         self.obs[envs, 0], self.state[envs, 0], self.steps[envs] = obs, state, 0
 
-    def record(self, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, next_state: np.ndarray) -> None:
-        """One transition in every env (``next_*``: what follows the actions, before any reset)."""
+    def record(
+        self,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        next_state: np.ndarray,
+        prompted: np.ndarray | None = None,
+    ) -> None:
+        """
+        One transition in every env (``next_*``: what follows the actions, before any reset).
+
+        :param prompted: ``[n_envs, n_agents]`` where the actions were the predictor's (``None``: nowhere).
+        """
         envs, t = self._envs, self.steps
         self.actions[envs, t], self.rewards[envs, t] = actions, rewards
+        self.prompted[envs, t] = False if prompted is None else prompted
         self.obs[envs, t + 1], self.state[envs, t + 1] = next_obs, next_state
         self.steps += 1
 
@@ -116,6 +128,7 @@ class EpisodeRecorder:
             actions=self.actions[env, :t].copy(),
             rewards=self.rewards[env, :t].copy(),
             terminated=terminated,
+            prompted=self.prompted[env, :t].copy(),
         )
 
 
@@ -184,16 +197,16 @@ class ParallelRunner:
             self.prompter.episode_start(np.ones(self.num_envs, dtype=bool))
         self.needs_reset = False
 
-    def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+    def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+        """:return: The joint actions and where they are the predictor's (``None`` without a prompter)."""
         q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
         if self.prompter is None:
-            return self.controller.select_actions(q_values, epsilon, rng)
-        if self.prompter.prompt_style == "prefix":
-            actions = self.controller.select_actions(q_values, epsilon, rng)
-            prompted, in_control = self.prompter.act(self.obs)
-            actions[in_control] = prompted[in_control]
-            return actions
-        return self.controller.select_actions(q_values, epsilon, rng, **self.prompter.guidance(self.obs))
+            return self.controller.select_actions(q_values, epsilon, rng), None
+
+        def select(**hooks: np.ndarray) -> np.ndarray:
+            return self.controller.select_actions(q_values, epsilon, rng, **hooks)
+
+        return prompt_style(self.prompter.prompt_style).choose(self.prompter, self.obs, select)
 
     def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
         """
@@ -204,7 +217,7 @@ class ParallelRunner:
         """
         if self.needs_reset:
             self.reset()
-        actions = self._choose_actions(epsilon, rng)
+        actions, prompted = self._choose_actions(epsilon, rng)
         obs, state, rewards, terminated, truncated, infos = self.envs.step(actions)
         dones = terminated | truncated
         done_envs = np.flatnonzero(dones)
@@ -215,7 +228,7 @@ class ParallelRunner:
             for env in done_envs.tolist():
                 next_obs[env] = infos[env]["terminal_observation"]
                 next_state[env] = infos[env]["terminal_state"]
-        self._recorder.record(actions, rewards, next_obs, next_state)
+        self._recorder.record(actions, rewards, next_obs, next_state, prompted)
         self.last_actions[:] = actions
         if self.prompter is not None:
             self.prompter.observe(next_obs)

@@ -14,6 +14,7 @@ from sb3_ctx.drqn import PromptedDRQN
 from sb3_ctx.prompting.bridge import start_advantages, top_trajectories
 from sb3_ctx.prompting.config import DEFAULT_PRESET, PRESETS, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.styles import prompt_style
 from sb3_ctx.prompting.switch import SwitchCalibration
 from sb3_ctx.prompting.trajectory import Trajectory
 
@@ -259,13 +260,20 @@ def test_calibration_travels_with_the_prompter_state_and_to_evaluation():
         SwitchCalibration(np.zeros(4), 1.0)
 
 
-@pytest.mark.parametrize(("style", "role"), [("explore", "exploration_actions"), ("greedy", "greedy_actions")])
-def test_guidance_names_the_selection_keyword_and_marks_envs_out_of_control(style, role):
+@pytest.mark.parametrize(("style", "hook"), [("explore", "exploration_actions"), ("greedy", "greedy_actions")])
+def test_guide_styles_fill_their_hook_and_mark_envs_out_of_control(style, hook):
     prompter = active_prompter(4, prompt_style=style)
     prompter.episode_start()
     prompter.switch.in_control[[1, 3]] = False
-    guidance = prompter.guidance(np.zeros((4, 2, 3), dtype=np.float32))
-    assert list(guidance) == [role] and guidance[role].shape == (4, 2)
-    assert (guidance[role][[1, 3]] == -1).all() and (guidance[role][[0, 2]] >= 0).all()
-    with pytest.raises(ValueError, match="not 'prefix'"):
-        active_prompter(4).guidance(np.zeros((4, 2, 3), dtype=np.float32))
+    seen = {}
+
+    def select(**hooks):
+        seen.update(hooks)
+        return np.zeros((4, 2), dtype=np.int64)
+
+    _, chosen = prompt_style(style).choose(prompter, np.zeros((4, 2, 3), dtype=np.float32), select)
+    assert list(seen) == [hook] and seen[hook].shape == (4, 2)
+    assert (seen[hook][[1, 3]] == -1).all() and (seen[hook][[0, 2]] >= 0).all()
+    assert not chosen[[1, 3]].any()
+    with pytest.raises(ValueError, match="prefix"):
+        prompt_style("suffix")

@@ -18,7 +18,8 @@ class EpisodeBatch:
     ``obs`` and ``state`` have ``max_length + 1`` time steps (the last one follows the last action);
     ``actions``, ``rewards``, ``terminated`` and ``filled`` have ``max_length``. ``state_from_obs``: ``state``
     is a view of ``obs`` (the agents' observations joined), so a reader may take the states from its own copy
-    of the observations.
+    of the observations. ``prompted`` ``[batch, time, n_agents]``: where the contextual predictor chose the
+    agent's action.
     """
 
     obs: np.ndarray
@@ -28,6 +29,7 @@ class EpisodeBatch:
     terminated: np.ndarray
     filled: np.ndarray
     state_from_obs: bool = False
+    prompted: np.ndarray | None = None
 
 
 class EpisodeStorage:
@@ -75,6 +77,7 @@ class EpisodeStorage:
         self.rewards = np.zeros((capacity, max_length), dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=bool)
         self.lengths = np.zeros(capacity, dtype=np.int64)
+        self.prompted = np.zeros((capacity, max_length, n_agents), dtype=bool)
         self.n_added = 0
 
     def __len__(self) -> int:
@@ -98,6 +101,8 @@ class EpisodeStorage:
             data = {**data, "_state": data["state"]}
             del data["state"]
         self.__dict__.update(data)
+        if "prompted" not in data:  # pickled before the per-step prompted flags existed
+            self.prompted = np.zeros(self.actions.shape, dtype=bool)
 
     def add(self, trajectory: Trajectory) -> int:
         """
@@ -128,6 +133,9 @@ class EpisodeStorage:
             self._state[row] = 0.0
             self._state[row, : steps + 1] = trajectory.state
         self.actions[row, :steps] = trajectory.actions
+        self.prompted[row] = False
+        if trajectory.prompted is not None:
+            self.prompted[row, :steps] = trajectory.prompted
         self.rewards[row, :steps] = trajectory.rewards
         self.terminated[row] = trajectory.terminated
         self.lengths[row] = steps
@@ -171,6 +179,7 @@ class EpisodeStorage:
             terminated=terminated,
             filled=filled,
             state_from_obs=self._state is None,
+            prompted=self.prompted[indices, :horizon],
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -191,6 +200,7 @@ class EpisodeStorage:
             "rewards": self.rewards[:size],
             "terminated": self.terminated[:size],
             "lengths": self.lengths[:size],
+            "prompted": self.prompted[:size],
         }
         if self._state is not None:
             data["state"] = self._state[:size]
@@ -199,13 +209,14 @@ class EpisodeStorage:
     @property
     def nbytes(self) -> int:
         """Bytes of the storage's arrays: about the size of a saved full buffer (a bound for a partly filled one)."""
-        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths)
+        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths, self.prompted)
         return sum(array.nbytes for array in arrays if array is not None)
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
         """
-        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states).
+        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states, one saved before
+        the prompted flags existed reads as never prompted).
 
         :param data: What :meth:`state_dict` returned, or its arrays as loaded from a file.
         :param copy: Copy the arrays. ``False`` (for arrays nothing else uses, such as freshly loaded ones): an
@@ -214,6 +225,7 @@ class EpisodeStorage:
         storage = cls(*data["shape"], state_from_obs=bool(data.get("state_from_obs", False)))
         size = len(data["lengths"])
         names = ["obs", "actions", "rewards", "terminated", "lengths"] + ([] if storage.state_from_obs else ["state"])
+        names += ["prompted"] if "prompted" in data else []
         for name in names:
             attribute = "_state" if name == "state" else name
             target, saved = getattr(storage, attribute), data[name]
@@ -224,3 +236,36 @@ class EpisodeStorage:
                 target[:size] = saved
         storage.n_added = int(data["n_added"])
         return storage
+
+
+def join_batches(batches: list[EpisodeBatch]) -> EpisodeBatch:
+    """
+    Padded batches of one layout (from storages of the same shapes) as one batch, padded to the longest.
+
+    :param batches: At least one batch; all have ``state_from_obs`` alike.
+    :return: Their episodes in order.
+    """
+    if len(batches) == 1:
+        return batches[0]
+    horizon = max(batch.actions.shape[1] for batch in batches)
+
+    def padded(array: np.ndarray, steps: int) -> np.ndarray:
+        width = [(0, 0), (0, steps - array.shape[1])] + [(0, 0)] * (array.ndim - 2)
+        return np.pad(array, width)
+
+    def joined(name: str, steps: int) -> np.ndarray:
+        return np.concatenate([padded(getattr(batch, name), steps) for batch in batches])
+
+    prompted = None
+    if all(batch.prompted is not None for batch in batches):
+        prompted = joined("prompted", horizon)
+    return EpisodeBatch(
+        obs=joined("obs", horizon + 1),
+        state=joined("state", horizon + 1),
+        actions=joined("actions", horizon),
+        rewards=joined("rewards", horizon),
+        terminated=joined("terminated", horizon),
+        filled=joined("filled", horizon),
+        state_from_obs=batches[0].state_from_obs,
+        prompted=prompted,
+    )

@@ -15,6 +15,16 @@ from sb3_ctx.drqn.drqn import DRQN
 from sb3_ctx.drqn.policies import GruQPolicy
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.styles import prompt_style
+
+#: Prompting options only the multi-agent learners implement, with the value PromptedDRQN needs.
+MULTI_AGENT_ONLY: dict[str, Any] = {
+    "prompt_data": "replay",
+    "margin_loss": 0.0,
+    "n_step": 1,
+    "prefix_in_td": True,
+    "rollin": "switch",
+}
 
 
 class PromptedDRQN(DRQN):
@@ -52,6 +62,16 @@ class PromptedDRQN(DRQN):
         self.prompt_config = (
             prompt_config if isinstance(prompt_config, PromptConfig) else PromptConfig.from_dict(prompt_config)
         )
+        unsupported = {
+            name: value
+            for name, value in self.prompt_config.to_dict().items()
+            if name in MULTI_AGENT_ONLY and value != MULTI_AGENT_ONLY[name]
+        }
+        if unsupported:
+            raise ValueError(
+                f"PromptedDRQN does not support prompt_config {unsupported} (the multi-agent learners do); "
+                f"keep {MULTI_AGENT_ONLY}"
+            )
         self.prompter: ContextualPrompter | None = None
         super().__init__(env, policy, **kwargs)
 
@@ -100,15 +120,15 @@ class PromptedDRQN(DRQN):
         starts = np.asarray(self._last_episode_starts, dtype=bool)
         if starts.any():
             self.prompter.episode_start(starts)
-        if self.prompter.prompt_style != "prefix":
-            guidance = self.prompter.guidance(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
-            actions = self._epsilon_greedy(learning_starts, **{role: guide[:, 0] for role, guide in guidance.items()})
-            return actions, actions
-        actions, _ = super()._sample_action(learning_starts, action_noise, n_envs)
-        prompted, in_control = self.prompter.act(self._flat_obs(self._last_obs))  # type: ignore[arg-type]
-        if in_control.any():
-            actions = np.where(in_control, prompted[:, 0], actions)
-        return actions, actions
+
+        def select(**hooks: np.ndarray) -> np.ndarray:
+            # One agent: the style speaks [n_envs, 1], DRQN's epsilon-greedy [n_envs].
+            single = {hook: guide[:, 0] for hook, guide in hooks.items()}
+            return self._epsilon_greedy(learning_starts, **single)[:, None]
+
+        style = prompt_style(self.prompter.prompt_style)
+        actions, _ = style.choose(self.prompter, self._flat_obs(self._last_obs), select)  # type: ignore[arg-type]
+        return actions[:, 0], actions[:, 0]
 
     def _store_transition(
         self,

@@ -7,14 +7,18 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from sb3_ctx.prompting.styles import PROMPT_STYLE_CLASSES
+
 PromptMode = Literal["tree", "pool"]
 PROMPT_MODES: tuple[str, ...] = ("tree", "pool")
 PREDICTOR_BACKBONES: tuple[str, ...] = ("gru", "transformer")
 ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
 SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
-PROMPT_STYLES: tuple[str, ...] = ("prefix", "explore", "greedy")
+PROMPT_STYLES: tuple[str, ...] = tuple(PROMPT_STYLE_CLASSES)
 ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
 SWITCH_DISTANCES: tuple[str, ...] = ("cosine", "calibrated")
+PROMPT_DATA: tuple[str, ...] = ("replay", "separate")
+ROLLINS: tuple[str, ...] = ("switch", "random", "curriculum")
 
 
 @dataclass
@@ -71,6 +75,26 @@ class PromptConfig:
         prediction error, each feature scaled by how much it moves per step on the routes, against the
         ``switch_quantile`` of the same error on routes held out of the predictor's training round).
     :param switch_quantile: Quantile of the held-out errors that the calibrated switch tolerates.
+    :param prompt_data: Where the prompted episodes (those with a step the predictor chose) are stored:
+        ``"replay"`` (the paper's: the one replay buffer) or ``"separate"`` (RLPD, Ball et al. 2023: their own
+        episode buffer, and every batch draws ``prior_ratio`` of its episodes from it, the rest from the learner's
+        own; the tree and the pool are built from the learner's own buffer only).
+    :param prior_ratio: Share of each batch drawn from the prompted episodes' buffer with ``"separate"`` (RLPD's
+        half; all from the learner's own while that buffer is empty).
+    :param margin_loss: Weight of DQfD's large-margin loss (Hester et al. 2018) on the agent utilities, at the
+        steps and agents whose action the predictor chose: ``max_a [Q(s, a) + margin·(a != a_E)] - Q(s, a_E)``
+        (0: off).
+    :param margin: The margin of that loss (DQfD: 0.8).
+    :param n_step: Steps of reward before the TD target bootstraps (DQfD's n-step return; 1: one-step Q-learning).
+    :param rollin: What ends the predictor's control of a prompted episode (Jump-Start RL, Uchendu et al. 2022):
+        ``"switch"`` (the paper's Eq. 12), ``"random"`` (a hand-over step ``h`` drawn uniformly from ``0 .. T``
+        each episode) or ``"curriculum"`` (``h`` starts at ``T`` and drops by ``rollin_decrement`` each time the
+        moving average of the last ``rollin_window`` greedy evaluations reaches ``rollin_threshold``).
+    :param rollin_threshold: The evaluation return that lowers the curriculum's ``h`` (needed by ``"curriculum"``).
+    :param rollin_window: Greedy evaluations averaged by the curriculum.
+    :param rollin_decrement: Steps the curriculum's ``h`` drops by.
+    :param prefix_in_td: Train the TD loss on the steps the predictor chose (the paper's). ``False`` (JSRL's
+        guide prefix): those steps are stored, so the tree and the pool see them, but have zero TD weight.
     :param preset: The named preset the other fields were filled from by :meth:`from_dict` (``"paper"``
         or ``"ours"``, see :data:`PRESETS`); the dataclass's own defaults are the paper's.
     """
@@ -105,6 +129,16 @@ class PromptConfig:
     route_ranking: str = "return"
     switch_distance: str = "cosine"
     switch_quantile: float = 0.9
+    prompt_data: str = "replay"
+    prior_ratio: float = 0.5
+    margin_loss: float = 0.0
+    margin: float = 0.8
+    n_step: int = 1
+    rollin: str = "switch"
+    rollin_threshold: float | None = None
+    rollin_window: int = 3
+    rollin_decrement: int = 5
+    prefix_in_td: bool = True
     preset: str = "paper"
 
     def __post_init__(self) -> None:
@@ -121,6 +155,9 @@ class PromptConfig:
             "n_routes",
             "predictor_epochs",
             "predictor_hidden_dim",
+            "n_step",
+            "rollin_window",
+            "rollin_decrement",
         )
         for name in positive_ints:
             _check_int(name, getattr(self, name), minimum=1)
@@ -148,6 +185,17 @@ class PromptConfig:
         _check_choice("route_ranking", self.route_ranking, ROUTE_RANKINGS)
         _check_choice("switch_distance", self.switch_distance, SWITCH_DISTANCES)
         _check_float("switch_quantile", self.switch_quantile, low=0.0, high=1.0)
+        _check_choice("prompt_data", self.prompt_data, PROMPT_DATA)
+        _check_float("prior_ratio", self.prior_ratio, low=0.0, high=1.0)
+        for name in ("margin_loss", "margin"):
+            _check_float(name, getattr(self, name), low=0.0)
+        _check_choice("rollin", self.rollin, ROLLINS)
+        if self.rollin_threshold is not None:
+            _check_float("rollin_threshold", self.rollin_threshold, low=-math.inf)
+        elif self.rollin == "curriculum":
+            raise ValueError("PromptConfig.rollin 'curriculum' needs a rollin_threshold (an evaluation return)")
+        if not isinstance(self.prefix_in_td, bool):
+            raise ValueError(f"PromptConfig.prefix_in_td must be True or False, got {self.prefix_in_td!r}")
         _check_choice("preset", self.preset, tuple(PRESETS))
 
     @classmethod

@@ -18,6 +18,7 @@ import torch as th
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.pool import TrajectoryPool
 from sb3_ctx.prompting.predictor import ContextualPredictor
+from sb3_ctx.prompting.rollin import ROLLIN_CLASSES
 from sb3_ctx.prompting.switch import SwitchCalibration, SwitchFunction
 from sb3_ctx.prompting.trajectory import Route, Trajectory
 from sb3_ctx.prompting.tree import InsertResult, TrajectoryTree
@@ -96,6 +97,9 @@ class ContextualPrompter:
             else ContextualPredictor(n_agents, obs_dim, n_actions, self.config, device=device, seed=seed)
         )
         self.switch = SwitchFunction(self.config, episode_limit=episode_limit, n_envs=n_envs)
+        self.rollin = ROLLIN_CLASSES[self.config.rollin](self.config, episode_limit, seed)
+        # The hand-over step of each env's episode when the roll-in rule sets one (the switch decides otherwise).
+        self._handover: np.ndarray | None = None
         self._rng = np.random.default_rng(seed)
         # Its own stream, so that route selection draws the same numbers whatever the prompt share.
         self._share_rng = np.random.default_rng(None if seed is None else [seed, 1])
@@ -136,7 +140,7 @@ class ContextualPrompter:
             self.episode_limit,
             n_envs,
             # The collaborative controller is the paper's: every episode, the predictor's whole prefix.
-            self.config.replace(prompt_share=1.0, prompt_style="prefix"),
+            self.config.replace(prompt_share=1.0, prompt_style="prefix", rollin="switch"),
             seed=self.seed,
             predictor=self.predictor,
         )
@@ -159,7 +163,7 @@ class ContextualPrompter:
             return
         for env in np.flatnonzero(mask & (self.switch.steps > 0)):
             length = int(self.switch.steps[env])
-            relay = int(self.switch.relay_step[env])
+            relay = int(self.switch.relay_step[env] if self._handover is None else min(self._handover[env], length))
             self._finished.append(
                 EpisodePromptStats(
                     prompted=bool(self._prompting[env]),
@@ -169,6 +173,11 @@ class ContextualPrompter:
                 )
             )
         self.switch.reset(mask)
+        handover = self.rollin.handover(int(mask.sum()))
+        if handover is not None:
+            if self._handover is None:
+                self._handover = np.zeros(self.n_envs, dtype=np.int64)
+            self._handover[mask] = handover
         self._hidden = self.predictor.reset_hidden(self._hidden, mask)
         prompting = self.active
         if prompting and self.config.prompt_share < 1.0:
@@ -183,7 +192,17 @@ class ContextualPrompter:
 
     def in_control(self) -> np.ndarray:
         """``[n_envs]`` booleans: where the predictor chooses the next joint action."""
-        return self._prompting & self.switch.in_control
+        if self._handover is None:
+            return self._prompting & self.switch.in_control
+        return self._prompting & (self.switch.steps < self._handover)
+
+    def record_evaluation(self, mean_return: float) -> None:
+        """
+        Hand a greedy evaluation's mean return to the roll-in rule (the curriculum lowers its hand-over step).
+
+        :param mean_return: Mean team return of the evaluation episodes.
+        """
+        self.rollin.record_evaluation(mean_return)
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -198,20 +217,6 @@ class ContextualPrompter:
         actions, self._predicted_next_obs, self._hidden = self.predictor.act(obs, self._hidden)
         self._prompted_steps += control
         return actions, control
-
-    def guidance(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        """
-        The predictor's actions as the learner's epsilon-greedy selection takes them (``prompt_style`` ``"explore"``
-        or ``"greedy"``): one keyword, ``exploration_actions`` or ``greedy_actions``, mapped to ``[n_envs,
-        n_agents]`` actions, ``-1`` where the predictor is not in control.
-
-        :param obs: ``[n_envs, n_agents, obs_dim]`` current observations.
-        """
-        if self.prompt_style == "prefix":
-            raise ValueError("ContextualPrompter.guidance is for prompt_style 'explore' or 'greedy', not 'prefix'")
-        prompted, in_control = self.act(obs)
-        role = "exploration_actions" if self.prompt_style == "explore" else "greedy_actions"
-        return {role: np.where(in_control[:, None], prompted, -1)}
 
     def observe(self, next_obs: np.ndarray) -> None:
         """
@@ -267,6 +272,7 @@ class ContextualPrompter:
             "config": self.config.to_dict(),
             "predictor": self.predictor.state_dict(),
             "predictor_trained": self.predictor_trained,
+            "rollin": self.rollin.state_dict(),
             "switch_calibration": None
             if self.switch.calibration is None
             else {
@@ -291,6 +297,7 @@ class ContextualPrompter:
             raise ValueError(f"Saved prompter state was made with another prompt_config (saved, current): {differing}")
         self.predictor.load_state_dict(state["predictor"])
         self.predictor_trained = bool(state["predictor_trained"])
+        self.rollin.load_state_dict(state.get("rollin", {}))
         calibration = state.get("switch_calibration")
         if calibration is not None:
             self.switch.calibration = SwitchCalibration(

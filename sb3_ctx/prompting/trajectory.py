@@ -17,6 +17,8 @@ class Trajectory:
     :param actions: Joint actions ``[T, n_agents]`` (integers).
     :param rewards: Team rewards ``[T]``.
     :param terminated: Whether the episode ended in a terminal state (``False`` for a time-limit truncation).
+    :param prompted: Optional booleans ``[T, n_agents]``: where the agent's action was the contextual
+        predictor's (``None``: nowhere).
     """
 
     obs: np.ndarray
@@ -24,6 +26,7 @@ class Trajectory:
     actions: np.ndarray
     rewards: np.ndarray
     terminated: bool
+    prompted: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         obs = np.asarray(self.obs, dtype=np.float32)
@@ -53,6 +56,13 @@ class Trajectory:
         object.__setattr__(self, "actions", actions.astype(np.int64))
         object.__setattr__(self, "rewards", rewards)
         object.__setattr__(self, "terminated", bool(self.terminated))
+        if self.prompted is not None:
+            prompted = np.asarray(self.prompted, dtype=bool)
+            if prompted.shape != actions.shape:
+                raise ValueError(
+                    f"Trajectory.prompted must have the shape of actions {actions.shape}, got {prompted.shape}"
+                )
+            object.__setattr__(self, "prompted", prompted)
 
     @property
     def length(self) -> int:
