@@ -228,6 +228,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             if isinstance(prompt_config, PromptConfig)
             else PromptConfig.from_dict(prompt_config)
         )
+        if prompt == "pool" and self.prompt_config is not None and self.prompt_config.value_bound > 0.0:
+            raise ValueError("prompt_config.value_bound reads the tree's returns: it needs prompt='tree', not 'pool'")
 
         self.num_timesteps = 0
         self._episode_num = 0
@@ -301,6 +303,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "prefix_in_td": config.prefix_in_td,
             "margin_loss": config.margin_loss,
             "margin": config.margin,
+            "value_bound": config.value_bound,
         }
 
     def _make_prompter(self) -> ContextualPrompter | None:
@@ -463,11 +466,21 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean``,
             ``grad_norm``), also recorded under ``train/``.
         """
-        stats = self.learner.train(self._sample_batch(), self._episode_num)
+        batch = self._sample_batch()
+        stats = self.learner.train(batch, self._episode_num, self._value_bounds(batch))
         for key, value in stats.items():
             self.logger.record_mean(f"train/{key}", value)
         self.logger.record("train/n_updates", self.learner.n_updates, exclude="tensorboard")
         return stats
+
+    def _value_bounds(self, batch: EpisodeBatch) -> np.ndarray | None:
+        """The tree's best returns from each step's matched node (``prompt_config.value_bound``), once it is built."""
+        if self.learner.value_bound == 0.0 or self.prompter is None or not self.prompter.routes.is_built:
+            return None
+        bounds = np.full(batch.filled.shape, np.nan)
+        for row, episode in enumerate(_batch_trajectories(batch)):
+            bounds[row, : episode.length] = self.prompter.routes.best_returns(episode)  # type: ignore[union-attr]
+        return bounds
 
     def _sample_batch(self) -> EpisodeBatch:
         """
@@ -778,6 +791,21 @@ def _check_float(name: str, value: Any, low: float, high: float, low_open: bool 
     if not ok:
         bound = f"{'>' if low_open else '>='} {low}" + ("" if high == math.inf else f" and <= {high}")
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+
+
+def _batch_trajectories(batch: EpisodeBatch) -> list[Trajectory]:
+    """The episodes of a padded batch, unpadded."""
+    lengths = batch.filled.sum(axis=1)
+    return [
+        Trajectory(
+            obs=batch.obs[row, : length + 1],
+            state=batch.state[row, : length + 1],
+            actions=batch.actions[row, :length],
+            rewards=batch.rewards[row, :length],
+            terminated=bool(batch.terminated[row].any()),
+        )
+        for row, length in enumerate(lengths.tolist())
+    ]
 
 
 def _storage_arrays(storage: EpisodeStorage) -> dict[str, np.ndarray]:

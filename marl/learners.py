@@ -83,6 +83,22 @@ def margin_loss(utilities: th.Tensor, actions: th.Tensor, chosen: th.Tensor, mar
     return (excess * weight).sum() / weight.sum().clamp(min=1.0)
 
 
+def standardised_returns(returns: np.ndarray, filled: np.ndarray, mean: float, std: float, gamma: float) -> np.ndarray:
+    """
+    Discounted returns-to-go in the scale of standardised rewards ``(r - mean) / std``.
+
+    :param returns: ``[batch, time]`` returns-to-go of the raw rewards.
+    :param filled: ``[batch, time]`` booleans of the real transitions (the steps left follow from them).
+    :param mean: The rewards' running mean.
+    :param std: Their running standard deviation.
+    :param gamma: Discount of the returns.
+    :return: ``(G - mean * sum_{k < steps left} gamma^k) / std``.
+    """
+    steps_left = filled.sum(axis=1, keepdims=True) - np.arange(filled.shape[1])[None, :]
+    discounted_steps = (1.0 - gamma ** np.maximum(steps_left, 0)) / (1.0 - gamma) if gamma < 1.0 else steps_left
+    return (returns - mean * discounted_steps) / std
+
+
 def episode_ends(filled: np.ndarray) -> np.ndarray:
     """
     The last real step of every padded episode (where it terminated or the time limit cut it).
@@ -109,12 +125,14 @@ class TDTerms:
     :param mask: The TD weight: 1.0 on real transitions, 0.0 on padding (and, with ``prefix_in_td=False``, on the
         steps the predictor chose), broadcast to the shape of ``chosen``.
     :param margin: DQfD's large-margin loss (with gradient) when the learner has a ``margin_loss`` weight.
+    :param bound: The value lower-bound loss (with gradient) when the learner has a ``value_bound`` weight.
     """
 
     chosen: th.Tensor
     targets: th.Tensor
     mask: th.Tensor
     margin: th.Tensor | None = None
+    bound: th.Tensor | None = None
 
     def loss(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """
@@ -152,6 +170,8 @@ class QLearner:
         there, as Jump-Start RL keeps the guide's roll-in out of the learner's loss).
     :param margin_loss: Weight of DQfD's large-margin loss on the agent-steps the predictor chose (0: off).
     :param margin: The margin of that loss (DQfD: 0.8).
+    :param value_bound: Weight of ``max(0, G - Q_tot)^2`` towards lower bounds ``G`` handed to :meth:`train`
+        (EMC's episodic-memory bound; 0: off).
     """
 
     def __init__(
@@ -173,6 +193,7 @@ class QLearner:
         prefix_in_td: bool = True,
         margin_loss: float = 0.0,
         margin: float = 0.8,
+        value_bound: float = 0.0,
     ) -> None:
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
@@ -189,6 +210,7 @@ class QLearner:
         self.prefix_in_td = prefix_in_td
         self.margin_loss = margin_loss
         self.margin = margin
+        self.value_bound = value_bound
         self.target_agent = copy.deepcopy(controller.agent).requires_grad_(False)
         self.target_mixer = None if self.mixer is None else copy.deepcopy(self.mixer).requires_grad_(False)
         self.params = list(controller.agent.parameters())
@@ -204,11 +226,13 @@ class QLearner:
         self.n_updates = 0
         self.last_target_update_episode = 0
 
-    def compute_td(self, batch: EpisodeBatch) -> TDTerms:
+    def compute_td(self, batch: EpisodeBatch, bounds: np.ndarray | None = None) -> TDTerms:
         """
         Chosen Q-values, TD targets and the padding mask of a batch (rewards standardised if enabled).
 
         :param batch: Padded episodes from :meth:`EpisodeStorage.batch`.
+        :param bounds: Optional ``[batch, time]`` lower bounds on the discounted return of the raw rewards (NaN:
+            none), for the ``value_bound`` loss.
         """
         device = self.device
         # Time-major throughout: the GRU loops over the first axis and the loss does not care about order.
@@ -251,19 +275,36 @@ class QLearner:
         margin = None
         if self.margin_loss > 0.0 and prompted is not None:
             margin = margin_loss(q[:-1], actions, prompted & filled.unsqueeze(-1), self.margin)
-        return TDTerms(chosen=chosen, targets=targets, mask=mask, margin=margin)
+        bound = None
+        if self.value_bound > 0.0 and bounds is not None:
+            bound = self._bound_loss(chosen, bounds, batch.filled)
+        return TDTerms(chosen=chosen, targets=targets, mask=mask, margin=margin, bound=bound)
+
+    def _bound_loss(self, chosen: th.Tensor, bounds: np.ndarray, filled: np.ndarray) -> th.Tensor:
+        """Mean of ``max(0, G - Q)^2`` over the real steps with a bound (``G`` rescaled as the rewards are)."""
+        if self.reward_rms is not None:
+            mean, std = float(self.reward_rms.mean), float(np.sqrt(self.reward_rms.var + 1e-8))
+            bounds = standardised_returns(bounds, filled, mean, std, self.gamma)
+        valid = filled & ~np.isnan(bounds)
+        target = th.as_tensor(np.where(valid, bounds, 0.0), dtype=chosen.dtype, device=self.device).transpose(0, 1)
+        weight = th.as_tensor(valid, dtype=chosen.dtype, device=self.device).transpose(0, 1)
+        if chosen.dim() == target.dim() + 1:  # IQL: every agent's utility against the team's bound
+            target, weight = target.unsqueeze(-1), weight.unsqueeze(-1).expand_as(chosen)
+        shortfall = th.relu(target - chosen) * weight
+        return (shortfall**2).sum() / weight.sum().clamp(min=1.0)
 
     def _scaled_rewards(self, batch: EpisodeBatch) -> np.ndarray:
         if self.reward_rms is None:
             return batch.rewards
         return ((batch.rewards - self.reward_rms.mean) / np.sqrt(self.reward_rms.var + 1e-8)).astype(np.float32)
 
-    def train(self, batch: EpisodeBatch, episode_num: int) -> dict[str, float]:
+    def train(self, batch: EpisodeBatch, episode_num: int, bounds: np.ndarray | None = None) -> dict[str, float]:
         """
         One gradient step on the masked mean squared TD error, then the target update when due.
 
         :param batch: Padded episodes.
         :param episode_num: Episodes played so far (the hard target update counts episodes, as pymarl).
+        :param bounds: Lower bounds for the ``value_bound`` loss (see :meth:`compute_td`).
         :return: ``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean`` and ``grad_norm``. The
             two means are per agent and real transition, as pymarl's ``q_taken_mean`` and ``target_mean`` (with a
             mixer, ``Q_tot`` divided by the number of agents); logs written before they were renamed hold
@@ -272,11 +313,13 @@ class QLearner:
         if self.reward_rms is not None:
             # Statistics of the real (unpadded) sampled rewards, updated before use, as epymarl does.
             self.reward_rms.update(batch.rewards[batch.filled].astype(np.float64))
-        terms = self.compute_td(batch)
+        terms = self.compute_td(batch, bounds)
         loss, td_error, n_real = terms.loss()
         td_loss = loss
         if terms.margin is not None:
             loss = loss + self.margin_loss * terms.margin
+        if terms.bound is not None:
+            loss = loss + self.value_bound * terms.bound
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = nn.utils.clip_grad_norm_(self.params, self.max_grad_norm)
@@ -299,6 +342,8 @@ class QLearner:
             }
             if terms.margin is not None:
                 stats["margin_loss"] = terms.margin.item()
+            if terms.bound is not None:
+                stats["value_bound_loss"] = terms.bound.item()
             return stats
 
     @th.no_grad()

@@ -9,14 +9,16 @@ import torch as th
 from marl import QMIX
 from marl.cli import default_conf_path, parse_params, run_hyperparameters
 from marl.controller import MultiAgentController
-from marl.learners import QLearner, margin_loss, n_step_targets, td_targets
+from marl.learners import QLearner, margin_loss, n_step_targets, standardised_returns, td_targets
 from marl.modules import VDNMixer
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
 from sb3_ctx.drqn import PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 from sb3_ctx.prompting.trajectory import Trajectory
+from sb3_ctx.prompting.tree import TrajectoryTree
 from tests.test_time_limit import N_ACTIONS, N_AGENTS, OBS_DIM, mixed_batch
+from tests.test_tree import make_traj
 
 
 def with_prompted(batch: EpisodeBatch, prompted: np.ndarray) -> EpisodeBatch:
@@ -260,3 +262,47 @@ def test_the_cli_params_reach_the_prompt_config():
 def test_prompted_drqn_refuses_what_only_the_multi_agent_learners_do():
     with pytest.raises(ValueError, match="margin_loss"):
         PromptedDRQN("spread-1", prompt="pool", prompt_config={"margin_loss": 1.0})
+
+
+# ---- value lower bound (EMC) -----------------------------------------------------------------------------
+
+
+def test_the_tree_holds_the_best_return_to_go_of_each_node():
+    states = np.arange(4, dtype=np.float32)[:, None]
+    low, high = make_traj(states, [[0], [1], [0]], [0.0, 1.0, 0.0]), make_traj(states, [[0], [1], [0]], [2.0, 0.0, 3.0])
+    tree = TrajectoryTree(PromptConfig(gamma=0.5), seed=0)
+    tree.build([low], [low, high])
+    tree.insert(high)
+    # Same states and actions: one path. Returns-to-go: low [0.5, 1, 0], high [2.75, 1.5, 3].
+    np.testing.assert_allclose(tree.best_returns(low), [2.75, 1.5, 3.0])
+    assert tree.match(low)[0].best_return == pytest.approx(2.75)
+    elsewhere = make_traj(states + 100.0, [[0], [1], [0]], [0.0, 0.0, 0.0])
+    assert np.isnan(tree.best_returns(elsewhere)).all()
+
+
+def test_standardised_returns_follow_the_reward_scaling():
+    filled = np.ones((1, 3), dtype=bool)
+    returns = np.array([[1.0 + 0.5 * 2.0 + 0.25 * 3.0, 2.0 + 0.5 * 3.0, 3.0]])
+    # Standardised rewards (r - 1) / 2 = [0, 0.5, 1].
+    expected = [[0.0 + 0.5 * 0.5 + 0.25 * 1.0, 0.5 + 0.5 * 1.0, 1.0]]
+    np.testing.assert_allclose(standardised_returns(returns, filled, 1.0, 2.0, 0.5), expected)
+
+
+def test_the_value_bound_pushes_q_tot_up_to_the_bound_only():
+    batch = mixed_batch()
+    learner = random_learner(value_bound=1.0)
+    with th.no_grad():
+        chosen = learner.compute_td(batch).chosen.numpy().T  # [batch, T]
+    bounds = np.full(batch.filled.shape, np.nan)
+    bounds[0, 0] = chosen[0, 0] + 2.0  # below the bound by 2
+    bounds[1, 0] = chosen[1, 0] - 5.0  # above it: no loss
+    terms = learner.compute_td(batch, bounds)
+    assert terms.bound.item() == pytest.approx(4.0 / 2, rel=1e-5)  # (2^2 + 0) over the 2 bounded steps
+    assert random_learner().compute_td(batch, bounds).bound is None
+    stats = learner.train(batch, 0, bounds)
+    assert stats["value_bound_loss"] == pytest.approx(2.0, rel=1e-4)
+
+
+def test_the_value_bound_needs_the_tree():
+    with pytest.raises(ValueError, match="needs prompt='tree'"):
+        QMIX("spread-3", hidden_dim=8, prompt="pool", prompt_config={"value_bound": 1.0})

@@ -24,6 +24,7 @@ MULTI_AGENT_ONLY: dict[str, Any] = {
     "n_step": 1,
     "prefix_in_td": True,
     "rollin": "switch",
+    "value_bound": 0.0,
 }
 
 

@@ -95,6 +95,9 @@ class PromptConfig:
     :param rollin_decrement: Steps the curriculum's ``h`` drops by.
     :param prefix_in_td: Train the TD loss on the steps the predictor chose (the paper's). ``False`` (JSRL's
         guide prefix): those steps are stored, so the tree and the pool see them, but have zero TD weight.
+    :param value_bound: Weight of the lower bound ``max(0, G - Q_tot)^2`` on every stored step, ``G`` the best
+        discounted return the tree holds from the step's matched node (the episodic-memory bound of EMC, Zheng
+        et al. 2021; self-imitation, Oh et al. 2018); needs ``prompt="tree"`` (0: off).
     :param preset: The named preset the other fields were filled from by :meth:`from_dict` (``"paper"``
         or ``"ours"``, see :data:`PRESETS`); the dataclass's own defaults are the paper's.
     """
@@ -139,6 +142,7 @@ class PromptConfig:
     rollin_window: int = 3
     rollin_decrement: int = 5
     prefix_in_td: bool = True
+    value_bound: float = 0.0
     preset: str = "paper"
 
     def __post_init__(self) -> None:
@@ -187,7 +191,7 @@ class PromptConfig:
         _check_float("switch_quantile", self.switch_quantile, low=0.0, high=1.0)
         _check_choice("prompt_data", self.prompt_data, PROMPT_DATA)
         _check_float("prior_ratio", self.prior_ratio, low=0.0, high=1.0)
-        for name in ("margin_loss", "margin"):
+        for name in ("margin_loss", "margin", "value_bound"):
             _check_float(name, getattr(self, name), low=0.0)
         _check_choice("rollin", self.rollin, ROLLINS)
         if self.rollin_threshold is not None:

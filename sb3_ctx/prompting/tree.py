@@ -62,6 +62,8 @@ class NodeSnapshot:
     :param obs_mean: Running mean of the per-agent observations ``[n_agents, obs_dim]``.
     :param n_edges: Number of distinct outgoing joint actions.
     :param n_children: Number of children over all edges.
+    :param best_return: The best discounted return-to-go of the episodes that passed through the node (from its
+        step on); ``-inf`` before any.
     """
 
     node_id: int
@@ -74,6 +76,7 @@ class NodeSnapshot:
     obs_mean: np.ndarray
     n_edges: int
     n_children: int
+    best_return: float = -np.inf
 
 
 def sampled_pucb(
@@ -312,7 +315,24 @@ class TrajectoryTree:
         :param trajectory: The episode to follow.
         :return: Snapshots from depth 0 to the deepest matched node (empty when the first state matches nothing).
         """
-        self._check_built("match")
+        return [self._snapshot(node) for node in self._matched_nodes(trajectory, "match")]
+
+    def best_returns(self, trajectory: Trajectory) -> np.ndarray:
+        """
+        The best discounted return-to-go the tree holds from each step's matched node (an episodic-memory lower
+        bound on the value, as in EMC), without changing the tree.
+
+        :param trajectory: The episode to follow.
+        :return: ``[T]``; NaN from the first step that matches no node on.
+        """
+        nodes = self._matched_nodes(trajectory, "best_returns")[: trajectory.length]
+        out = np.full(trajectory.length, np.nan)
+        out[: len(nodes)] = self._best[nodes]
+        return out
+
+    def _matched_nodes(self, trajectory: Trajectory, what: str) -> list[int]:
+        """The existing nodes along a trajectory's path, by :meth:`insert`'s matching rules (depth 0 first)."""
+        self._check_built(what)
         check_layout(trajectory, self._layout)
         node, path = _ROOT, []
         for depth in range(min(trajectory.length, self.config.max_depth) + 1):
@@ -320,7 +340,7 @@ class TrajectoryTree:
             child = self._match(self._edges[node].get(key), depth, trajectory.state[depth], label=-1)
             if child is None:
                 break
-            path.append(self._snapshot(child))
+            path.append(child)
             node = child
         return path
 
@@ -350,6 +370,7 @@ class TrajectoryTree:
         self._parent = np.zeros(capacity, dtype=np.int64)
         self._visits = np.zeros(capacity, dtype=np.int64)
         self._q = np.zeros(capacity, dtype=np.float64)
+        self._best = np.full(capacity, -np.inf)
         self._reward = np.zeros(capacity, dtype=np.float64)
         self._label = np.zeros(capacity, dtype=np.int64)
         self._alive = np.zeros(capacity, dtype=bool)
@@ -367,7 +388,7 @@ class TrajectoryTree:
 
     def _grow(self) -> None:
         capacity = min(2 * len(self._alive), self.config.max_nodes + 1)
-        for name in ("_depth", "_parent", "_visits", "_q", "_reward", "_label", "_alive", "_n_children"):
+        for name in ("_depth", "_parent", "_visits", "_q", "_best", "_reward", "_label", "_alive", "_n_children"):
             old = getattr(self, name)
             new = np.zeros(capacity, dtype=old.dtype)
             new[: len(old)] = old
@@ -392,6 +413,7 @@ class TrajectoryTree:
             self._obs_mean.append(np.zeros(self._obs_mean[_ROOT].shape, dtype=np.float32))
         self._depth[node], self._parent[node], self._label[node] = depth, parent, label
         self._visits[node], self._q[node], self._reward[node] = 0, 0.0, 0.0
+        self._best[node] = -np.inf
         self._alive[node], self._n_children[node] = True, 0
         self._action[node] = 0 if action is None else action
         self._edges[node] = {}
@@ -451,6 +473,7 @@ class TrajectoryTree:
             obs_mean=self._obs_mean[node].copy(),
             n_edges=len(self._edges[node]),
             n_children=int(self._n_children[node]),
+            best_return=float(self._best[node]),
         )
 
     # ------------------------------------------------------------------ walking, backing up, selecting
@@ -527,8 +550,11 @@ class TrajectoryTree:
         self._visits[ids] = n + 1
         gamma = self.config.gamma
         deepest = len(route) - 1
+        # The return-to-go from each node's step on (0 at a node after the last step).
+        to_go = np.append(trajectory.returns(gamma), 0.0)[: len(route)]
+        self._best[ids] = np.maximum(self._best[ids], to_go)
         # The deepest node's target is the discounted return from its step on (a new node starts with it).
-        target = float(trajectory.returns(gamma)[deepest]) if deepest < trajectory.length else 0.0
+        target = float(to_go[deepest])
         for depth in range(deepest, -1, -1):
             node = route[depth]
             if depth < deepest:
