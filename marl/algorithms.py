@@ -280,14 +280,11 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         )
         # The suite's states are the agents' observations joined: stored once (half the replay's memory).
         joined = self.state_dim == self.n_agents * self.obs_dim
-        self.episode_storage = EpisodeStorage(
-            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, state_from_obs=joined
-        )
+        shape = (self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim)
+        self.episode_storage = EpisodeStorage(*shape, state_from_obs=joined)
         # prompt_data "separate" (RLPD): the episodes the predictor acted in have their own buffer.
         separate = self.prompt_config is not None and self.prompt_config.prompt_data == "separate"
-        self.prior_storage = (
-            EpisodeStorage(*self.episode_storage.state_dict()["shape"], state_from_obs=joined) if separate else None
-        )
+        self.prior_storage = EpisodeStorage(*shape, state_from_obs=joined) if separate else None
         self.exploration_schedule = LinearSchedule(self.epsilon_start, self.epsilon_finish, self.epsilon_anneal_time)
         self.exploration_rate = self.exploration_schedule(0)
         self.prompter = self._make_prompter()
@@ -818,9 +815,10 @@ def _storage_arrays(storage: EpisodeStorage) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _storage_from_arrays(data: dict[str, np.ndarray]) -> EpisodeStorage:
+def _storage_from_arrays(arrays: dict[str, np.ndarray]) -> EpisodeStorage:
     """Inverse of :func:`_storage_arrays`, holding the loaded arrays once."""
-    data = {**data, "shape": tuple(int(v) for v in data["shape"]), "n_added": int(data["n_added"])}
+    data: dict[str, Any] = dict(arrays)
+    data["shape"], data["n_added"] = tuple(int(v) for v in arrays["shape"]), int(arrays["n_added"])
     return EpisodeStorage.from_state_dict(data, copy=False)
 
 

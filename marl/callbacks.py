@@ -200,8 +200,9 @@ class MultiAgentEvalCallback(EventCallback):
         mean_reward, std_reward = float(np.mean(returns)), float(np.std(returns))
         mean_length = float(np.mean(lengths))
         self.last_mean_reward = mean_reward
-        if getattr(self.model, "prompter", None) is not None and self.deterministic:
-            self.model.prompter.record_evaluation(mean_reward)  # a roll-in curriculum follows the greedy policy
+        prompter = getattr(self.model, "prompter", None)
+        if prompter is not None and self.deterministic:
+            prompter.record_evaluation(mean_reward)  # a roll-in curriculum follows the greedy policy
         if self.verbose >= 1:
             print(f"Eval num_timesteps={self.num_timesteps}, episode_reward={mean_reward:.2f} +/- {std_reward:.2f}")
             print(f"Episode length: {mean_length:.2f} +/- {float(np.std(lengths)):.2f}")
