@@ -7,6 +7,7 @@ import pytest
 import torch as th
 
 from marl import QMIX
+from marl.callbacks import MultiAgentEvalCallback
 from marl.cli import default_conf_path, parse_params, run_hyperparameters
 from marl.controller import MultiAgentController
 from marl.learners import QLearner, margin_loss, n_step_targets, standardised_returns, td_targets
@@ -306,3 +307,11 @@ def test_the_value_bound_pushes_q_tot_up_to_the_bound_only():
 def test_the_value_bound_needs_the_tree():
     with pytest.raises(ValueError, match="needs prompt='tree'"):
         QMIX("spread-3", hidden_dim=8, prompt="pool", prompt_config={"value_bound": 1.0})
+
+
+def test_greedy_evaluations_reach_the_curriculum():
+    config = {**PROMPT_FAST, "rollin": "curriculum", "rollin_threshold": -1e9, "rollin_window": 1}
+    model = QMIX("spread-3", seed=0, hidden_dim=8, batch_size=4, buffer_size=50, prompt="pool", prompt_config=config)
+    # Every evaluation passes so low a threshold, so each of the 3 lowers h by rollin_decrement (5).
+    model.learn(150, callback=MultiAgentEvalCallback(n_eval_episodes=2, eval_freq=50))
+    assert model.prompter.rollin.h == 25 - 3 * 5
