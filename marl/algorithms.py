@@ -33,13 +33,14 @@ from marl.learners import OPTIMIZERS, QLearner
 from marl.modules import QMixer, VDNMixer
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
-from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
 from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
+from sb3_ctx.prompting.trajectory import Trajectory
 
 # Bumped when the layout of a saved model changes.
 SAVE_FORMAT_VERSION = 1
@@ -47,6 +48,8 @@ SAVE_FORMAT_VERSION = 1
 DEFAULT_ENV_BACKEND = "vector"
 #: The ``env_backend`` of what was made before the option existed (saved models, run configs, plans): mpe2 envs.
 LEGACY_ENV_BACKEND = "mpe2"
+#: Name prefix of the prompted episodes' buffer's arrays in a saved replay buffer (``prompt_data="separate"``).
+PRIOR_PREFIX = "prior_"
 
 
 class MultiAgentAlgorithm(ResumableTraining, ABC):
@@ -94,6 +97,10 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     :param optim_eps: RMSprop's epsilon (pymarl: 1e-5); unused by Adam.
     :param gradient_steps: Gradient steps (each on a freshly sampled batch) every time training is due (1, as
         pymarl and epymarl; ``n_envs`` keeps the updates per env step of a single env with ``n_envs`` envs).
+    :param time_limit_bootstrap: Bootstrap the TD target through the time limit (default); ``False`` makes the
+        last step of every episode terminal, as epymarl's MPE wrapper does (Pardo et al. 2018).
+    :param layer_norm: LayerNorm on the agent network's hidden layers (and QMIX's hypernetworks), which bounds
+        the Q-values' extrapolation (RLPD, Ball et al. 2023); off by default.
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -137,6 +144,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         optim_alpha: float = 0.99,
         optim_eps: float = 1e-5,
         gradient_steps: int = 1,
+        time_limit_bootstrap: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -169,6 +178,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             ("standardise_rewards", standardise_rewards),
             ("obs_agent_id", obs_agent_id),
             ("obs_last_action", obs_last_action),
+            ("time_limit_bootstrap", time_limit_bootstrap),
+            ("layer_norm", layer_norm),
         ):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
@@ -203,6 +214,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.learning_starts = learning_starts
         self.train_every_episodes = train_every_episodes
         self.gradient_steps = gradient_steps
+        self.time_limit_bootstrap = time_limit_bootstrap
+        self.layer_norm = layer_norm
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -215,6 +228,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             if isinstance(prompt_config, PromptConfig)
             else PromptConfig.from_dict(prompt_config)
         )
+        if prompt == "pool" and self.prompt_config is not None and self.prompt_config.value_bound > 0.0:
+            raise ValueError("prompt_config.value_bound reads the tree's returns: it needs prompt='tree', not 'pool'")
 
         self.num_timesteps = 0
         self._episode_num = 0
@@ -245,6 +260,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             obs_agent_id=self.obs_agent_id,
             obs_last_action=self.obs_last_action,
             device=self.device,
+            layer_norm=self.layer_norm,
         )
         self.learner = QLearner(
             self.controller,
@@ -259,17 +275,34 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             optim_alpha=self.optim_alpha,
             optim_eps=self.optim_eps,
             standardise_rewards=self.standardise_rewards,
+            time_limit_bootstrap=self.time_limit_bootstrap,
+            **self._guided_learning(),
         )
         # The suite's states are the agents' observations joined: stored once (half the replay's memory).
         joined = self.state_dim == self.n_agents * self.obs_dim
         masks = self.n_actions if envs.has_action_masks else None  # tasks with action masks store them
-        self.episode_storage = EpisodeStorage(
-            self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim, joined, masks
-        )
+        shape = (self.buffer_size, self.episode_limit, self.n_agents, self.obs_dim, self.state_dim)
+        self.episode_storage = EpisodeStorage(*shape, state_from_obs=joined, n_actions=masks)
+        # prompt_data "separate" (RLPD): the episodes the predictor acted in have their own buffer.
+        separate = self.prompt_config is not None and self.prompt_config.prompt_data == "separate"
+        self.prior_storage = EpisodeStorage(*shape, state_from_obs=joined, n_actions=masks) if separate else None
         self.exploration_schedule = LinearSchedule(self.epsilon_start, self.epsilon_finish, self.epsilon_anneal_time)
         self.exploration_rate = self.exploration_schedule(0)
         self.prompter = self._make_prompter()
         self.runner = ParallelRunner(envs, self.controller, prompter=self.prompter)
+
+    def _guided_learning(self) -> dict[str, Any]:
+        """The learner's settings for what the predictor chose (none without prompting: the learner's defaults)."""
+        config = self.prompt_config
+        if config is None:
+            return {}
+        return {
+            "n_step": config.n_step,
+            "prefix_in_td": config.prefix_in_td,
+            "margin_loss": config.margin_loss,
+            "margin": config.margin,
+            "value_bound": config.value_bound,
+        }
 
     def _make_prompter(self) -> ContextualPrompter | None:
         if self.prompt is None:
@@ -399,7 +432,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             result = self.runner.step(self.exploration_rate, self._rng)
             self.num_timesteps += self.n_envs
             for trajectory in result.finished:
-                self.episode_storage.add(trajectory)
+                self._storage_for(trajectory).add(trajectory)
                 self.ep_info_buffer.append((trajectory.episode_return(), trajectory.length))
                 self._episode_num += 1
                 finished_episodes += 1
@@ -413,22 +446,56 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         callback.on_rollout_end()
         return True, finished_episodes
 
+    def _storage_for(self, trajectory: Trajectory) -> EpisodeStorage:
+        """The learner's own buffer, or with ``prompt_data="separate"`` the prompted one for a prompted episode."""
+        prompted = trajectory.prompted is not None and bool(trajectory.prompted.any())
+        return self.prior_storage if self.prior_storage is not None and prompted else self.episode_storage
+
+    def _stored_episodes(self) -> int:
+        return len(self.episode_storage) + (0 if self.prior_storage is None else len(self.prior_storage))
+
     def _can_train(self) -> bool:
-        return len(self.episode_storage) >= self.batch_size and self.num_timesteps >= self.learning_starts
+        return self._stored_episodes() >= self.batch_size and self.num_timesteps >= self.learning_starts
 
     def train(self) -> dict[str, float]:
         """
         One gradient step on a uniformly sampled batch of ``batch_size`` stored episodes.
 
-        :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_mean``, ``target_mean``,
+        :return: The learner's figures (``loss``, ``td_error_abs``, ``q_taken_agent_mean``, ``target_agent_mean``,
             ``grad_norm``), also recorded under ``train/``.
         """
-        indices = self.episode_storage.sample_indices(self.batch_size, self._rng)
-        stats = self.learner.train(self.episode_storage.batch(indices), self._episode_num)
+        batch = self._sample_batch()
+        stats = self.learner.train(batch, self._episode_num, self._value_bounds(batch))
         for key, value in stats.items():
             self.logger.record_mean(f"train/{key}", value)
         self.logger.record("train/n_updates", self.learner.n_updates, exclude="tensorboard")
         return stats
+
+    def _value_bounds(self, batch: EpisodeBatch) -> np.ndarray | None:
+        """The tree's best returns from each step's matched node (``prompt_config.value_bound``), once it is built."""
+        if self.learner.value_bound == 0.0 or self.prompter is None or not self.prompter.routes.is_built:
+            return None
+        bounds = np.full(batch.filled.shape, np.nan)
+        for row, episode in enumerate(_batch_trajectories(batch)):
+            bounds[row, : episode.length] = self.prompter.routes.best_returns(episode)  # type: ignore[union-attr]
+        return bounds
+
+    def _sample_batch(self) -> EpisodeBatch:
+        """
+        ``batch_size`` episodes drawn uniformly from the buffer; with ``prompt_data="separate"``, ``prior_ratio`` of
+        them from the prompted episodes' buffer (RLPD's symmetric sampling), all from the other while one is empty.
+        """
+        own, prior = self.episode_storage, self.prior_storage
+        if prior is None:
+            return own.batch(own.sample_indices(self.batch_size, self._rng))
+        n_prior = round(self.prompt_config.prior_ratio * self.batch_size)  # type: ignore[union-attr]
+        n_prior = 0 if len(prior) == 0 else self.batch_size if len(own) == 0 else n_prior
+        parts = [
+            storage.batch(storage.sample_indices(size, self._rng))
+            for storage, size in ((own, self.batch_size - n_prior), (prior, n_prior))
+            if size > 0
+        ]
+        return join_batches(parts)
 
     def _dump_logs(self) -> None:
         elapsed = max((time.time_ns() - self.start_time) / 1e9, 1e-9)
@@ -538,6 +605,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "optimizer": self.optimizer,
             "optim_alpha": self.optim_alpha,
             "optim_eps": self.optim_eps,
+            "time_limit_bootstrap": self.time_limit_bootstrap,
+            "layer_norm": self.layer_norm,
         }
 
     def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:
@@ -614,20 +683,19 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
 
     def save_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """
-        Save the episode replay buffer (an ``.npz`` archive, written atomically, to exactly ``path``).
+        Save the episode replay buffer (an ``.npz`` archive, written atomically, to exactly ``path``); with
+        ``prompt_data="separate"`` the prompted episodes' buffer too, its arrays named ``prior_<name>``.
 
         :param path: Target file (SB3's ``CheckpointCallback`` passes a ``.pkl`` name; the content is npz).
         """
-        state = self.episode_storage.state_dict()
-        arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
-        arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
-        arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
-        arrays["state_from_obs"] = np.asarray(state["state_from_obs"])
+        arrays = _storage_arrays(self.episode_storage)
+        if self.prior_storage is not None:
+            arrays.update({PRIOR_PREFIX + name: value for name, value in _storage_arrays(self.prior_storage).items()})
         write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))
 
     def load_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """
-        Replace the replay buffer with one saved by :meth:`save_replay_buffer`.
+        Replace the replay buffer (and a saved prompted episodes' buffer) with what :meth:`save_replay_buffer` saved.
 
         :param path: The file.
         """
@@ -635,19 +703,21 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         try:
             with np.load(path, allow_pickle=False) as archive:
                 data = {name: archive[name] for name in archive.files}
-            data["shape"] = tuple(int(v) for v in data["shape"])
-            data["n_added"] = int(data["n_added"])
-            storage = EpisodeStorage.from_state_dict(data, copy=False)  # the loaded arrays, held once
+            prior = {name[len(PRIOR_PREFIX) :]: data.pop(name) for name in list(data) if name.startswith(PRIOR_PREFIX)}
+            storages = [_storage_from_arrays(part) for part in (data, prior) if part]
         except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not a replay buffer saved by marl: {error}") from error
         expected = (self.episode_limit, self.n_agents, self.obs_dim, self.state_dim)
-        found = (storage.max_length, storage.n_agents, storage.obs_dim, storage.state_dim)
-        if found != expected:
-            raise ValueError(
-                f"{path} holds episodes of (max_length, n_agents, obs_dim, state_dim) = {found}, "
-                f"this model needs {expected}"
-            )
-        self.episode_storage = storage
+        for storage in storages:
+            found = (storage.max_length, storage.n_agents, storage.obs_dim, storage.state_dim)
+            if found != expected:
+                raise ValueError(
+                    f"{path} holds episodes of (max_length, n_agents, obs_dim, state_dim) = {found}, "
+                    f"this model needs {expected}"
+                )
+        self.episode_storage = storages[0]
+        if self.prior_storage is not None and len(storages) > 1:
+            self.prior_storage = storages[1]
 
 
 class IQL(MultiAgentAlgorithm):
@@ -703,7 +773,12 @@ class QMIX(MultiAgentAlgorithm):
 
     def _make_mixer(self) -> nn.Module:
         return QMixer(
-            self.n_agents, self.state_dim, self.mixing_embed_dim, self.hypernet_hidden_dim, self.hypernet_layers
+            self.n_agents,
+            self.state_dim,
+            self.mixing_embed_dim,
+            self.hypernet_hidden_dim,
+            self.hypernet_layers,
+            layer_norm=self.layer_norm,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -729,6 +804,38 @@ def _check_float(name: str, value: Any, low: float, high: float, low_open: bool 
     if not ok:
         bound = f"{'>' if low_open else '>='} {low}" + ("" if high == math.inf else f" and <= {high}")
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+
+
+def _batch_trajectories(batch: EpisodeBatch) -> list[Trajectory]:
+    """The episodes of a padded batch, unpadded."""
+    lengths = batch.filled.sum(axis=1)
+    return [
+        Trajectory(
+            obs=batch.obs[row, : length + 1],
+            state=batch.state[row, : length + 1],
+            actions=batch.actions[row, :length],
+            rewards=batch.rewards[row, :length],
+            terminated=bool(batch.terminated[row].any()),
+        )
+        for row, length in enumerate(lengths.tolist())
+    ]
+
+
+def _storage_arrays(storage: EpisodeStorage) -> dict[str, np.ndarray]:
+    """An episode storage as the named arrays of a saved replay buffer."""
+    state = storage.state_dict()
+    arrays = {name: value for name, value in state.items() if isinstance(value, np.ndarray)}
+    arrays["shape"] = np.asarray(state["shape"], dtype=np.int64)
+    arrays["n_added"] = np.asarray(state["n_added"], dtype=np.int64)
+    arrays["state_from_obs"] = np.asarray(state["state_from_obs"])
+    return arrays
+
+
+def _storage_from_arrays(arrays: dict[str, np.ndarray]) -> EpisodeStorage:
+    """Inverse of :func:`_storage_arrays`, holding the loaded arrays once."""
+    data: dict[str, Any] = dict(arrays)
+    data["shape"], data["n_added"] = tuple(int(v) for v in arrays["shape"]), int(arrays["n_added"])
+    return EpisodeStorage.from_state_dict(data, copy=False)
 
 
 def _existing(path: str | os.PathLike[str], suffix: str) -> Path:

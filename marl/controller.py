@@ -15,6 +15,7 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_ctx.common.action_masks import is_available, nth_available
 from sb3_ctx.common.networks import RecurrentQNetwork
 
 
@@ -39,29 +40,6 @@ class LinearSchedule:
         return self.start + fraction * (self.finish - self.start)
 
 
-def is_available(avail_actions: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """
-    :param avail_actions: ``[..., n_actions]`` masks (1: available).
-    :param actions: ``[...]`` actions, ``-1`` for none.
-    :return: bool ``[...]``: whether each action is one (``>= 0``) and available.
-    """
-    chosen = np.take_along_axis(avail_actions, np.maximum(actions, 0)[..., None], axis=-1)[..., 0]
-    return (actions >= 0) & (chosen != 0)
-
-
-def nth_available(avail_actions: np.ndarray, pick: np.ndarray) -> np.ndarray:
-    """
-    A uniformly random available action from uniform numbers: the ``floor(pick * n_available)``-th available one
-    (with every action available, ``floor(pick * n_actions)``, the unmasked draw).
-
-    :param avail_actions: bool ``[..., n_actions]``, at least one True per row.
-    :param pick: ``[...]`` numbers in ``[0, 1)``.
-    :return: int64 ``[...]`` actions.
-    """
-    rank = (pick * avail_actions.sum(axis=-1)).astype(np.int64)
-    return (np.cumsum(avail_actions, axis=-1) <= rank[..., None]).sum(axis=-1).astype(np.int64)
-
-
 class MultiAgentController:
     """
     The shared agent network and the epsilon-greedy action selection of all agents.
@@ -76,6 +54,7 @@ class MultiAgentController:
     :param obs_agent_id: Append the agent id one-hot to the input.
     :param obs_last_action: Append the agent's previous action one-hot to the input.
     :param device: Torch device of the network.
+    :param layer_norm: LayerNorm on the agent network's hidden layers (see :class:`RecurrentQNetwork`).
     """
 
     def __init__(
@@ -87,6 +66,7 @@ class MultiAgentController:
         obs_agent_id: bool = True,
         obs_last_action: bool = True,
         device: th.device | str = "cpu",
+        layer_norm: bool = False,
     ) -> None:
         self.n_agents = n_agents
         self.obs_dim = obs_dim
@@ -95,7 +75,7 @@ class MultiAgentController:
         self.obs_last_action = obs_last_action
         self.device = th.device(device)
         input_dim = obs_dim + (n_actions if obs_last_action else 0) + (n_agents if obs_agent_id else 0)
-        self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim).to(self.device)
+        self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim, layer_norm=layer_norm).to(self.device)
         # Step inputs are written in place into one preallocated array per batch size.
         self._step_inputs: dict[int, np.ndarray] = {}
         # Whole-sequence GRUs sharing the parameters of each network's GRU cell (online and target).
@@ -235,8 +215,8 @@ class MultiAgentController:
         gru = self._sequence_grus.get(network)
         if gru is None:
             gru = self._sequence_grus[network] = sequence_gru(network.rnn)
-        states, _ = gru(th.relu(network.embed(inputs)))
-        return network.q_head(states)
+        states, _ = gru(network.features(inputs))
+        return network.head(states)
 
 
 def sequence_gru(cell: nn.GRUCell) -> nn.GRU:

@@ -20,8 +20,9 @@ from typing import Any, Protocol
 import numpy as np
 import torch as th
 
-from marl.controller import MultiAgentController, is_available
+from marl.controller import MultiAgentController
 from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask
+from sb3_ctx.prompting.styles import prompt_style
 from sb3_ctx.prompting.trajectory import Trajectory
 
 
@@ -45,8 +46,6 @@ class Prompter(Protocol):
     prompt_style: str
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def guidance(self, obs: np.ndarray) -> dict[str, np.ndarray]: ...
 
     def observe(self, next_obs: np.ndarray) -> None: ...
 
@@ -93,6 +92,7 @@ class EpisodeRecorder:
         self.state = np.zeros((n_envs, episode_limit + 1, state_dim), dtype=np.float32)
         self.actions = np.zeros((n_envs, episode_limit, n_agents), dtype=np.int64)
         self.rewards = np.zeros((n_envs, episode_limit), dtype=np.float32)
+        self.prompted = np.zeros((n_envs, episode_limit, n_agents), dtype=bool)
         self.steps = np.zeros(n_envs, dtype=np.int64)
         self._envs = np.arange(n_envs)
         self.avail = None if n_actions is None else np.ones((n_envs, episode_limit + 1, n_agents, n_actions), bool)
@@ -117,10 +117,17 @@ class EpisodeRecorder:
         next_obs: np.ndarray,
         next_state: np.ndarray,
         next_avail: np.ndarray | None = None,
+        prompted: np.ndarray | None = None,
     ) -> None:
-        """One transition in every env (``next_*``: what follows the actions, before any reset)."""
+        """
+        One transition in every env (``next_*``: what follows the actions, before any reset).
+
+        :param next_avail: ``[n_envs, n_agents, n_actions]`` masks of the next states (tasks with masks).
+        :param prompted: ``[n_envs, n_agents]`` where the actions were the predictor's (``None``: nowhere).
+        """
         envs, t = self._envs, self.steps
         self.actions[envs, t], self.rewards[envs, t] = actions, rewards
+        self.prompted[envs, t] = False if prompted is None else prompted
         self.obs[envs, t + 1], self.state[envs, t + 1] = next_obs, next_state
         if self.avail is not None:
             self.avail[envs, t + 1] = next_avail
@@ -136,6 +143,7 @@ class EpisodeRecorder:
             rewards=self.rewards[env, :t].copy(),
             terminated=terminated,
             avail_actions=None if self.avail is None else self.avail[env, : t + 1].copy(),
+            prompted=self.prompted[env, :t].copy(),
         )
 
 
@@ -210,22 +218,17 @@ class ParallelRunner:
             self.prompter.episode_start(np.ones(self.num_envs, dtype=bool))
         self.needs_reset = False
 
-    def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+    def _choose_actions(self, epsilon: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+        """:return: The joint actions and where they are the predictor's (``None`` without a prompter)."""
         q_values, self.hidden = self.controller.q_values(self.obs, self.last_actions, self.hidden)
         avail = self.avail if self.envs.has_action_masks else None
         if self.prompter is None:
-            return self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail)
-        if self.prompter.prompt_style == "prefix":
-            actions = self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail)
-            prompted, in_control = self.prompter.act(self.obs)
-            if avail is None:
-                actions[in_control] = prompted[in_control]
-            else:  # an agent whose predicted action is unavailable keeps the controller's
-                take = in_control[:, None] & is_available(avail, prompted)
-                actions[take] = prompted[take]
-            return actions
-        guidance = self.prompter.guidance(self.obs)
-        return self.controller.select_actions(q_values, epsilon, rng, **guidance, avail_actions=avail)
+            return self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail), None
+
+        def select(**hooks: np.ndarray) -> np.ndarray:
+            return self.controller.select_actions(q_values, epsilon, rng, **hooks, avail_actions=avail)
+
+        return prompt_style(self.prompter.prompt_style).choose(self.prompter, self.obs, select, avail)
 
     def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
         """
@@ -236,7 +239,7 @@ class ParallelRunner:
         """
         if self.needs_reset:
             self.reset()
-        actions = self._choose_actions(epsilon, rng)
+        actions, prompted = self._choose_actions(epsilon, rng)
         obs, state, rewards, terminated, truncated, infos = self.envs.step(actions)
         dones = terminated | truncated
         done_envs = np.flatnonzero(dones)
@@ -251,7 +254,7 @@ class ParallelRunner:
                 next_state[env] = infos[env]["terminal_state"]
                 if next_avail is not None:
                     next_avail[env] = infos[env]["terminal_avail_actions"]
-        self._recorder.record(actions, rewards, next_obs, next_state, next_avail)
+        self._recorder.record(actions, rewards, next_obs, next_state, next_avail, prompted)
         self.last_actions[:] = actions
         if self.prompter is not None:
             self.prompter.observe(next_obs)

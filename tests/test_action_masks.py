@@ -10,10 +10,11 @@ import torch as th
 from test_marl_learners import N_ACTIONS, N_AGENTS, OBS_DIM, constant_q_controller, hand_batch
 
 from marl.algorithms import IQL, QMIX
-from marl.controller import MultiAgentController, is_available, nth_available
+from marl.controller import MultiAgentController
 from marl.learners import QLearner
 from marl.modules import VDNMixer
 from marl.runner import ParallelRunner
+from sb3_ctx.common.action_masks import is_available, nth_available
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.common.resume import set_global_rng_state
 from sb3_ctx.envs import make_task, make_vec_task

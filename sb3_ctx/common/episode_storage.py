@@ -20,6 +20,7 @@ class EpisodeBatch:
     is a view of ``obs`` (the agents' observations joined), so a reader may take the states from its own copy
     of the observations. ``avail_actions`` (bool ``[batch, time + 1, n_agents, n_actions]``, all True on padding)
     is there for tasks with action masks, else ``None``.
+    ``prompted`` ``[batch, time, n_agents]``: where the contextual predictor chose the agent's action.
     """
 
     obs: np.ndarray
@@ -30,6 +31,7 @@ class EpisodeBatch:
     filled: np.ndarray
     state_from_obs: bool = False
     avail_actions: np.ndarray | None = None
+    prompted: np.ndarray | None = None
 
 
 class EpisodeStorage:
@@ -90,6 +92,7 @@ class EpisodeStorage:
         self.avail_actions = (
             None if n_actions is None else np.ones((capacity, max_length + 1, n_agents, n_actions), bool)
         )
+        self.prompted = np.zeros((capacity, max_length, n_agents), dtype=bool)
         self.n_added = 0
 
     def __len__(self) -> int:
@@ -113,6 +116,8 @@ class EpisodeStorage:
             data = {**data, "_state": data["state"]}
             del data["state"]
         self.__dict__.update({"avail_actions": None, **data})  # and one pickled before action masks had none
+        if "prompted" not in data:  # pickled before the per-step prompted flags existed
+            self.prompted = np.zeros(self.actions.shape, dtype=bool)
 
     def add(self, trajectory: Trajectory) -> int:
         """
@@ -150,6 +155,9 @@ class EpisodeStorage:
             self._state[row] = 0.0
             self._state[row, : steps + 1] = trajectory.state
         self.actions[row, :steps] = trajectory.actions
+        self.prompted[row] = False
+        if trajectory.prompted is not None:
+            self.prompted[row, :steps] = trajectory.prompted
         self.rewards[row, :steps] = trajectory.rewards
         self.terminated[row] = trajectory.terminated
         self.lengths[row] = steps
@@ -197,6 +205,7 @@ class EpisodeStorage:
             filled=filled,
             state_from_obs=self._state is None,
             avail_actions=None if self.avail_actions is None else self.avail_actions[indices, : horizon + 1],
+            prompted=self.prompted[indices, :horizon],
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -217,6 +226,7 @@ class EpisodeStorage:
             "rewards": self.rewards[:size],
             "terminated": self.terminated[:size],
             "lengths": self.lengths[:size],
+            "prompted": self.prompted[:size],
         }
         if self._state is not None:
             data["state"] = self._state[:size]
@@ -227,13 +237,15 @@ class EpisodeStorage:
     @property
     def nbytes(self) -> int:
         """Bytes of the storage's arrays: about the size of a saved full buffer (a bound for a partly filled one)."""
-        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths, self.avail_actions)
+        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths)
+        arrays += (self.avail_actions, self.prompted)
         return sum(array.nbytes for array in arrays if array is not None)
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
         """
-        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states).
+        Inverse of :meth:`state_dict` (one saved before ``state_from_obs`` existed has its states, one saved before
+        the prompted flags existed reads as never prompted).
 
         :param data: What :meth:`state_dict` returned, or its arrays as loaded from a file.
         :param copy: Copy the arrays. ``False`` (for arrays nothing else uses, such as freshly loaded ones): an
@@ -248,6 +260,7 @@ class EpisodeStorage:
         size = len(data["lengths"])
         names = ["obs", "actions", "rewards", "terminated", "lengths"] + ([] if storage.state_from_obs else ["state"])
         names += [] if masks is None else ["avail_actions"]
+        names += ["prompted"] if "prompted" in data else []
         for name in names:
             attribute = "_state" if name == "state" else name
             target, saved = getattr(storage, attribute), data[name]
@@ -258,3 +271,39 @@ class EpisodeStorage:
                 target[:size] = saved
         storage.n_added = int(data["n_added"])
         return storage
+
+
+def join_batches(batches: list[EpisodeBatch]) -> EpisodeBatch:
+    """
+    Padded batches of one layout (from storages of the same shapes) as one batch, padded to the longest.
+
+    :param batches: At least one batch; all have ``state_from_obs`` alike.
+    :return: Their episodes in order.
+    """
+    if len(batches) == 1:
+        return batches[0]
+    horizon = max(batch.actions.shape[1] for batch in batches)
+
+    def padded(array: np.ndarray, steps: int, fill: bool | int = 0) -> np.ndarray:
+        width = [(0, 0), (0, steps - array.shape[1])] + [(0, 0)] * (array.ndim - 2)
+        return np.pad(array, width, constant_values=fill)
+
+    def joined(name: str, steps: int, fill: bool | int = 0) -> np.ndarray:
+        return np.concatenate([padded(getattr(batch, name), steps, fill) for batch in batches])
+
+    prompted = None
+    if all(batch.prompted is not None for batch in batches):
+        prompted = joined("prompted", horizon)
+    # Padding keeps every action available, as in the storage.
+    avail = None if batches[0].avail_actions is None else joined("avail_actions", horizon + 1, fill=True)
+    return EpisodeBatch(
+        obs=joined("obs", horizon + 1),
+        state=joined("state", horizon + 1),
+        actions=joined("actions", horizon),
+        rewards=joined("rewards", horizon),
+        terminated=joined("terminated", horizon),
+        filled=joined("filled", horizon),
+        state_from_obs=batches[0].state_from_obs,
+        avail_actions=avail,
+        prompted=prompted,
+    )

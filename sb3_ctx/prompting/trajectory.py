@@ -19,6 +19,8 @@ class Trajectory:
     :param terminated: Whether the episode ended in a terminal state (``False`` for a time-limit truncation).
     :param avail_actions: The available actions in every state ``[T + 1, n_agents, n_actions]`` (bool), for tasks
         with action masks; ``None`` when every action is always available.
+    :param prompted: Optional booleans ``[T, n_agents]``: where the agent's action was the contextual
+        predictor's (``None``: nowhere).
     """
 
     obs: np.ndarray
@@ -27,6 +29,7 @@ class Trajectory:
     rewards: np.ndarray
     terminated: bool
     avail_actions: np.ndarray | None = None
+    prompted: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         obs = np.asarray(self.obs, dtype=np.float32)
@@ -64,6 +67,13 @@ class Trajectory:
         object.__setattr__(self, "actions", actions.astype(np.int64))
         object.__setattr__(self, "rewards", rewards)
         object.__setattr__(self, "terminated", bool(self.terminated))
+        if self.prompted is not None:
+            prompted = np.asarray(self.prompted, dtype=bool)
+            if prompted.shape != actions.shape:
+                raise ValueError(
+                    f"Trajectory.prompted must have the shape of actions {actions.shape}, got {prompted.shape}"
+                )
+            object.__setattr__(self, "prompted", prompted)
 
     @property
     def length(self) -> int:
