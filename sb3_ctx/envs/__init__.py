@@ -10,11 +10,13 @@ The task suite: MPE's spread-N (and its -fixed / -sparse variants), tag-N, refer
 
 from sb3_ctx.envs.family import TaskFamily, TaskSpec, pattern_parser
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS, SingleAgentTaskEnv, register_gym_envs
+from sb3_ctx.envs.smax import register_smax
 from sb3_ctx.envs.suite import FAMILIES, make_task, parse_task_id, register_family
 from sb3_ctx.envs.task import MultiAgentTask
 from sb3_ctx.envs.vector import make_vec_task, register_batched_builder
 
 register_gym_envs()
+register_smax()  # smax-MAP (JaxMARL's SMAX; jax is imported when such a task is built)
 
 __all__ = [
     "FAMILIES",

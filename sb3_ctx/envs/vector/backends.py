@@ -133,6 +133,7 @@ class Mpe2VecTask(VecMultiAgentTask):
             getattr(first, "reward_mode", "sum"),
             backend="mpe2",
         )
+        self.state_dim = first.state_dim  # a task's own state (SMAX's world state), not always the observations joined
         self.has_action_masks = bool(getattr(first, "has_action_masks", False))
 
     def reset(self, seed: int | None = None) -> VecReset:
