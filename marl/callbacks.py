@@ -81,6 +81,16 @@ def run_evaluation(
     return returns, lengths
 
 
+def win_rate(runner: ParallelRunner, n_episodes: int) -> float | None:
+    """
+    :param runner: A runner that has just played ``n_episodes`` (:meth:`~marl.runner.ParallelRunner.collect_episodes`).
+    :param n_episodes: How many.
+    :return: The share of them won, where the task reports a win (SMAX's ``info["won"]``), else ``None``.
+    """
+    wins = getattr(runner, "episode_wins", [])
+    return float(np.mean(wins)) if wins and len(wins) == n_episodes else None
+
+
 def evaluate(
     model: Any,
     task_id: str | None = None,
@@ -111,7 +121,8 @@ class MultiAgentEvalCallback(EventCallback):
     SB3's ``EvalCallback`` for the multi-agent algorithms: every ``eval_freq`` calls (vectorised steps),
     evaluate on separate envs and write ``evaluations.npz`` in the same format (``timesteps``,
     ``results [n_evals, n_episodes]``, ``ep_lengths``), log ``eval/mean_reward`` and
-    ``eval/mean_ep_length``, and keep the best model.
+    ``eval/mean_ep_length``, and keep the best model. Where the task reports wins (SMAX), also log
+    ``eval/win_rate`` and write ``win_rates [n_evals]``.
 
     Every evaluation replays the same eval seeds, so successive evaluations differ only by the policy.
 
@@ -161,6 +172,7 @@ class MultiAgentEvalCallback(EventCallback):
         self.evaluations_timesteps: list[int] = []
         self.evaluations_results: list[list[float]] = []
         self.evaluations_length: list[list[int]] = []
+        self.evaluations_win_rates: list[float] = []
         self.runner: ParallelRunner | None = None
 
     def _init_callback(self) -> None:
@@ -187,15 +199,20 @@ class MultiAgentEvalCallback(EventCallback):
         """
         assert self.runner is not None, "init_callback must run before an evaluation"
         returns, lengths = run_evaluation(self.model, self.runner, self.n_eval_episodes, self.seed, self.deterministic)
+        won = win_rate(self.runner, self.n_eval_episodes)
+        if won is not None:
+            self.evaluations_win_rates.append(won)
         if self.log_path is not None:
             self.evaluations_timesteps.append(self.num_timesteps)
             self.evaluations_results.append(returns.tolist())
             self.evaluations_length.append(lengths.tolist())
+            wins = {"win_rates": self.evaluations_win_rates} if self.evaluations_win_rates else {}
             np.savez(
                 self.log_path,
                 timesteps=self.evaluations_timesteps,
                 results=self.evaluations_results,
                 ep_lengths=self.evaluations_length,
+                **wins,
             )
         mean_reward, std_reward = float(np.mean(returns)), float(np.std(returns))
         mean_length = float(np.mean(lengths))
@@ -205,6 +222,8 @@ class MultiAgentEvalCallback(EventCallback):
             print(f"Episode length: {mean_length:.2f} +/- {float(np.std(lengths)):.2f}")
         self.logger.record("eval/mean_reward", mean_reward)
         self.logger.record("eval/mean_ep_length", mean_length)
+        if won is not None:
+            self.logger.record("eval/win_rate", won)
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
         continue_training = True

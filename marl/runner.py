@@ -243,18 +243,22 @@ class ParallelRunner:
         :param epsilon: Exploration rate (0 for greedy evaluation).
         :param rng: Source of the exploration noise.
         :param seed: Seed of the first reset (see :meth:`reset`); the same seed replays the same episodes.
-        :return: The episodes, in the order they finished.
+        :return: The episodes, in the order they finished (:attr:`episode_wins` has their ``info["won"]``, where
+            the task reports one, e.g. SMAX).
         """
         self.reset(seed)
         quotas = np.array([(n_episodes + i) // self.num_envs for i in range(self.num_envs)])
         played = np.zeros(self.num_envs, dtype=np.int64)
         episodes: list[Trajectory] = []
+        self.episode_wins: list[bool] = []
         while (played < quotas).any():
             result = self.step(epsilon, rng)
             done_envs = np.flatnonzero(result.dones)
             for i, trajectory in zip(done_envs, result.finished):
                 if played[i] < quotas[i]:
                     episodes.append(trajectory)
+                    if "won" in result.infos[i]:
+                        self.episode_wins.append(bool(result.infos[i]["won"]))
                 played[i] += 1
         self.needs_reset = True
         return episodes

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import itertools
+import os
 import subprocess
 import sys
 
@@ -13,6 +14,9 @@ import pytest
 
 from sb3_ctx.envs import make_task, make_vec_task, smax
 
+# XLA's cheapest CPU compile (about a quarter less compile time; ours and upstream's code alike): these tests
+# compile each SMAX function once and step it a few dozen times. jax reads it when its backend starts.
+os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true")
 needs_smax = pytest.mark.skipif(
     importlib.util.find_spec("jaxmarl") is None or importlib.util.find_spec("jax") is None,
     reason="needs the [smax] extra (jax, jaxmarl)",
@@ -203,3 +207,27 @@ def test_the_package_imports_without_jax():
     code = "import sys, sb3_ctx, marl; assert 'jax' not in sys.modules and 'jaxmarl' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
     assert "smax" in smax.FAMILIES
+
+
+@needs_smax
+def test_qmix_trains_on_smax_logs_the_win_rate_and_reloads(tmp_path):
+    import csv
+
+    from stable_baselines3.common.logger import configure
+
+    from marl import QMIX, MultiAgentEvalCallback
+
+    fast = dict(batch_size=4, buffer_size=20, epsilon_anneal_time=200, target_update_interval=5, hidden_dim=16)
+    model = QMIX("smax-3m", seed=0, n_envs=3, **fast)  # 3 envs: the batch size the other tests compiled
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    evaluation = MultiAgentEvalCallback(n_eval_episodes=3, eval_freq=100, log_path=str(tmp_path), verbose=0)
+    model.learn(300, callback=evaluation)
+    assert model.learner.n_updates > 0 and model.state_dim == 72  # QMIX mixes on SMAX's world state
+    with open(tmp_path / "progress.csv") as file:
+        rates = [row["eval/win_rate"] for row in csv.DictReader(file) if row.get("eval/win_rate")]
+    assert len(rates) == 1 and 0.0 <= float(rates[0]) <= 1.0
+    assert np.load(tmp_path / "evaluations.npz")["win_rates"].tolist() == [float(rates[0])]
+    model.save(tmp_path / "model")
+    loaded = QMIX.load(tmp_path / "model.zip")
+    obs = make_task("smax-3m").reset(seed=3)[0]
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
