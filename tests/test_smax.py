@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 
+from marl import MultiAgentEvalCallback
 from sb3_ctx.envs import make_task, make_vec_task, smax
 
 # XLA's cheapest CPU compile (about a quarter less compile time; ours and upstream's code alike): these tests
@@ -210,24 +211,31 @@ def test_the_package_imports_without_jax():
 
 
 @needs_smax
-def test_qmix_trains_on_smax_logs_the_win_rate_and_reloads(tmp_path):
+@pytest.mark.parametrize("algo_name", ["QMIX", "IQL"])
+def test_a_learner_trains_on_smax_within_the_masks_logs_the_win_rate_and_reloads(algo_name, tmp_path):
     import csv
 
     from stable_baselines3.common.logger import configure
 
-    from marl import QMIX, MultiAgentEvalCallback
+    import marl
 
+    algo = getattr(marl, algo_name)
     fast = dict(batch_size=4, buffer_size=20, epsilon_anneal_time=200, target_update_interval=5, hidden_dim=16)
-    model = QMIX("smax-3m", seed=0, n_envs=3, **fast)  # 3 envs: the batch size the other tests compiled
+    model = algo("smax-3m", seed=0, n_envs=3, **fast)  # 3 envs: the batch size the other tests compiled
     model.set_logger(configure(str(tmp_path), ["csv"]))
     evaluation = MultiAgentEvalCallback(n_eval_episodes=3, eval_freq=100, log_path=str(tmp_path), verbose=0)
     model.learn(300, callback=evaluation)
-    assert model.learner.n_updates > 0 and model.state_dim == 72  # QMIX mixes on SMAX's world state
+    assert model.learner.n_updates > 0 and model.state_dim == 72  # SMAX's world state, not the observations joined
+    storage = model.episode_storage
+    for row in range(len(storage)):  # every action taken in training was available when taken
+        steps = storage.lengths[row]
+        taken = storage.actions[row, :steps, :, None]
+        assert np.take_along_axis(storage.avail_actions[row, :steps], taken, axis=-1).all()
     with open(tmp_path / "progress.csv") as file:
         rates = [row["eval/win_rate"] for row in csv.DictReader(file) if row.get("eval/win_rate")]
     assert len(rates) == 1 and 0.0 <= float(rates[0]) <= 1.0
     assert np.load(tmp_path / "evaluations.npz")["win_rates"].tolist() == [float(rates[0])]
     model.save(tmp_path / "model")
-    loaded = QMIX.load(tmp_path / "model.zip")
+    loaded = algo.load(tmp_path / "model.zip")
     obs = make_task("smax-3m").reset(seed=3)[0]
     assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
