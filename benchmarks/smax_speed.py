@@ -80,8 +80,8 @@ def measure(map_name: str, steps: int, runs: int, seed: int = 0) -> tuple[float,
     :return: ``(jaxmarl_steps_per_s, {n_envs: our_steps_per_s})``.
     """
     rng = np.random.default_rng(seed)
+    batches = {n: make_vec_task(f"smax-{map_name}", n) for n in N_ENVS}  # first: it imports jaxmarl quietly
     loop = JaxmarlLoop(map_name, seed)
-    batches = {n: make_vec_task(f"smax-{map_name}", n) for n in N_ENVS}
     for vec in batches.values():
         vec.reset(seed=seed)
     _time_loop(loop, rng, 2)  # compile outside the clock

@@ -18,9 +18,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from sb3_ctx.envs.family import TaskFamily, TaskSpec, pattern_parser
 from sb3_ctx.envs.suite import FAMILIES, register_family
+from sb3_ctx.envs.task import MultiAgentTask
 from sb3_ctx.envs.vector import register_batched_builder
 from sb3_ctx.envs.vector.base import VecMultiAgentTask, VecReset, VecStep, check_seed
 
@@ -164,10 +166,10 @@ def _seed_keys(jax: Any, seeds: list[int | None]) -> Any:
     return jax.numpy.stack([jax.random.PRNGKey(seed) for seed in draws])
 
 
-class SmaxTask:
+class SmaxTask(MultiAgentTask):
     """
-    One SMAX env with :class:`~sb3_ctx.envs.MultiAgentTask`'s interface: the allied agents' observations stacked,
-    SMAX's world state, the team reward once, and the action masks of :meth:`avail_actions`.
+    One SMAX env as a :class:`~sb3_ctx.envs.MultiAgentTask`: the allied agents' observations stacked, SMAX's
+    world state, the team reward once, and the action masks of :meth:`avail_actions`.
 
     An episode ends ``terminated`` when a team is wiped out and ``truncated`` at the step limit;
     ``info["won"]`` says, at the end, whether the allies won. Stepping after the end is an error.
@@ -179,18 +181,17 @@ class SmaxTask:
     """
 
     has_action_masks = True
-    reward_mode = REWARD_MODE
-    render_mode = None
 
     def __init__(self, task_id: str, map_name: str, episode_limit: int, attack_mode: str) -> None:
         self.bridge = bridge = smax_bridge(map_name, episode_limit, attack_mode)
-        self.task_id = task_id
-        self.n_agents, self.obs_dim, self.state_dim = bridge.n_agents, bridge.obs_dim, bridge.state_dim
-        self.n_actions, self.episode_limit = bridge.n_actions, episode_limit
+        obs_space = spaces.Box(-1.0, 1.0, shape=(bridge.obs_dim,), dtype=np.float32)
+        n = bridge.n_agents
+        self._setup(task_id, [obs_space] * n, [spaces.Discrete(bridge.n_actions)] * n, episode_limit, REWARD_MODE)
+        self.state_dim = bridge.state_dim  # SMAX's world state, not the observations joined
+        self.render_mode = None
         self._key: Any = None
         self._env_state: Any = None
         self._avail = np.ones((self.n_agents, self.n_actions), dtype=np.int8)
-        self._done = True
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """
@@ -215,14 +216,8 @@ class SmaxTask:
         :return: ``obs``, ``state``, the team reward, ``terminated``, ``truncated`` and ``info``
             (``"agent_rewards"``: the team reward for each agent; ``"won"`` where the episode ended).
         """
-        if self._done:
-            raise RuntimeError(f"{self.task_id}: the episode has ended (or never started); call reset() first")
-        acts = np.asarray(actions)
-        if acts.shape != (self.n_agents,) or acts.dtype.kind not in "iu":
-            raise ValueError(f"{self.task_id}: actions must be {self.n_agents} integers, got {acts.dtype} {acts.shape}")
-        if acts.min() < 0 or acts.max() >= self.n_actions:
-            raise ValueError(f"{self.task_id}: actions must be in [0, {self.n_actions}), got {acts.tolist()}")
-        self._key, self._env_state, *outputs = self.bridge.step_one(self._key, self._env_state, acts.astype(np.int32))
+        acts = np.array(self._joint_actions(actions), dtype=np.int32)
+        self._key, self._env_state, *outputs = self.bridge.step_one(self._key, self._env_state, acts)
         obs, state, self._avail, reward, terminated, truncated, won = _numpy(outputs)
         self._done = bool(terminated or truncated)
         info: dict[str, Any] = {"agent_rewards": np.full(self.n_agents, float(reward))}
@@ -241,12 +236,6 @@ class SmaxTask:
     def close(self) -> None:
         """Nothing to release."""
         return
-
-    def __repr__(self) -> str:
-        return (
-            f"SmaxTask({self.task_id!r}, n_agents={self.n_agents}, obs_dim={self.obs_dim}, "
-            f"state_dim={self.state_dim}, n_actions={self.n_actions}, episode_limit={self.episode_limit})"
-        )
 
 
 class SmaxVecTask(VecMultiAgentTask):
@@ -315,6 +304,10 @@ class SmaxVecTask(VecMultiAgentTask):
     def avail_actions(self) -> np.ndarray:
         """:return: int8 ``[n_envs, n_agents, n_actions]``: 1 where the action is available now."""
         return self._avail.copy()
+
+    def render(self) -> np.ndarray:
+        """:raises NotImplementedError: SMAX tasks do not render."""
+        raise NotImplementedError(f"{self.task_id}: SMAX tasks do not render")
 
 
 def _check(spec: TaskSpec, settings: dict[str, Any]) -> None:
