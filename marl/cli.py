@@ -12,7 +12,7 @@ grids with ``marl bench`` / ``marl report`` (``marl.bench``) and searches with `
     marl bench --profile quick --results results/quick --jobs 2
     marl tune --algo qmix --env spread-3 --prompt tree --n-trials 20 -n 50000 -f tune/qmix_tree
 
-Hyperparameters come from ``zoo_configs/<algo>.yml``, shipped with the package (``sb3_ctx/zoo_configs``);
+Hyperparameters come from ``zoo_configs/<algo>.yml``, shipped with the package (``marl/zoo_configs``);
 ``--conf`` names another file. Bad input ends the command
 with a non-zero exit status and one line ``marl: error: ...`` on stderr (2 for usage errors, 1 otherwise).
 """
@@ -73,7 +73,7 @@ from marl.single_agent import (
     split_env_settings,
 )
 from marl.tuning.cli import add_tune_parser
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, keyword_stand_in, read_yaml, resolve_hyperparameters
+from marl.zoo_config import ZOO_CONFIG_DIR, keyword_stand_in, read_yaml, resolve_hyperparameters
 from sb3_ctx.envs import make_task, parse_task_id
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 

@@ -33,8 +33,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, KVWriter, Logger, make_output_format
 
 from marl.algorithms import LEGACY_ENV_BACKEND
+from marl.zoo_config import load_yaml_file
 from sb3_ctx.common.resume import set_global_rng_state
-from sb3_ctx.common.zoo_config import load_yaml_file
 
 CONFIG_FILE = "config.yml"
 PROGRESS_FILE = "progress.csv"

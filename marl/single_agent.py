@@ -28,7 +28,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.run_folder import PROMPT_NONE, RunConfig
-from sb3_ctx.common.zoo_config import keyword_stand_in, valid_hyperparameters
+from marl.zoo_config import keyword_stand_in, valid_hyperparameters
 from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN, PromptedDRQN
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS
 from sb3_ctx.envs.vector import SingleAgentVecEnv

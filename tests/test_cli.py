@@ -36,7 +36,7 @@ from marl.run_folder import (
     truncate_progress,
     write_run_config,
 )
-from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from marl.zoo_config import read_yaml, resolve_hyperparameters
 from sb3_ctx.drqn import DRQN, PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig
 
@@ -95,7 +95,7 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
         200,
     )
     assert config["hyperparameters"]["batch_size"] == 4 and config["hyperparameters"]["hidden_dim"] == 8
-    assert config["conf"] == f"sb3_ctx/zoo_configs/{algo}.yml"  # the shipped config, by its place in the package
+    assert config["conf"] == f"marl/zoo_configs/{algo}.yml"  # the shipped config, by its place in the package
     # The prompt config is recorded (in full) only for prompted runs; for plain ones it is not used.
     assert ("prompt_config" in config["hyperparameters"]) == (prompt != "none")
     if prompt != "none":

@@ -24,7 +24,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 
-from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from marl.zoo_config import read_yaml, resolve_hyperparameters
 from sb3_ctx.drqn import DRQN, EpisodeSequenceBuffer, GruQPolicy, MaskVelocityWrapper, MlpGruPolicy, PromptedDRQN
 
 th.set_num_threads(1)

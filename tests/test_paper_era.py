@@ -8,7 +8,7 @@ from torch import nn
 
 from marl import IQL, QMIX
 from marl.modules.mixers import QMixer
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
+from marl.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
 
 FAST = dict(batch_size=4, buffer_size=50, hidden_dim=8)
 

@@ -13,7 +13,7 @@ from marl.run_folder import read_evaluations, read_run_config
 from marl.tuning.cli import split_trials
 from marl.tuning.spaces import suggest
 from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
-from sb3_ctx.common.zoo_config import read_yaml
+from marl.zoo_config import read_yaml
 
 TUNE = ["tune", "--algo", "qmix", "--env", "spread-3", "-n", "600", "--eval-freq", "300", "--eval-episodes", "2"]
 

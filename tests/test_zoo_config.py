@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from marl.cli import default_conf_path
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
+from marl.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
 
 
 class ToyAlgorithm:
@@ -80,7 +80,7 @@ def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):
 def test_package_data_covers_every_shipped_config():
     tomllib = pytest.importorskip("tomllib")
     pyproject = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
-    patterns = pyproject["tool"]["setuptools"]["package-data"]["sb3_ctx"]
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["marl"]
     shipped = [path.relative_to(ZOO_CONFIG_DIR.parent).as_posix() for path in ZOO_CONFIG_DIR.rglob("*.yml")]
     assert {"zoo_configs/qmix.yml", "zoo_configs/profiles/quick.yml"} <= set(shipped)
     assert [name for name in shipped if not any(fnmatch(name, pattern) for pattern in patterns)] == []

@@ -17,7 +17,7 @@ from marl.algorithms import LEGACY_ENV_BACKEND
 from marl.bench.profile import Profile, format_param_value, zoo_config
 from marl.cli import ALGOS, parse_params, run_hyperparameters
 from marl.run_folder import PROMPT_NONE, run_group_folder
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR
+from marl.zoo_config import ZOO_CONFIG_DIR
 
 PLAN_FILE = "plan.json"
 RAW_DIR = "raw"

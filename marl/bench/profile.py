@@ -14,7 +14,7 @@ from typing import Any
 
 from marl.cli import ALGOS, PROMPTS
 from marl.single_agent import SINGLE_AGENT_ALGOS
-from sb3_ctx.common.zoo_config import ZOO_CONFIG_DIR, load_yaml_file
+from marl.zoo_config import ZOO_CONFIG_DIR, load_yaml_file
 from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 
 PROFILE_DIR = ZOO_CONFIG_DIR / "profiles"

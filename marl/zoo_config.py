@@ -11,9 +11,9 @@ import yaml
 
 from sb3_ctx.prompting.config import PromptConfig
 
-#: The zoo configs and profiles that ship with the package (``sb3_ctx/zoo_configs`` links to the repository's
+#: The zoo configs and profiles that ship with the package (``marl/zoo_configs`` links to the repository's
 #: ``zoo_configs/``; a wheel holds a copy), found through the package wherever the current folder is.
-ZOO_CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
+ZOO_CONFIG_DIR = Path(__file__).resolve().parent / "zoo_configs"
 DEFAULT_ENTRY = "default"
 # Keys of an entry that are not constructor arguments of the algorithm.
 RUN_KEYS = ("n_timesteps",)
