@@ -25,12 +25,14 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from marl.algorithms import MultiAgentAlgorithm
 from marl.bench.aggregate import COLLABORATIVE_FILE
 from marl.bench.plan import RunSpec, load_plan
 from marl.bench.run_state import find_run_folder
 from marl.callbacks import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, make_eval_runner, run_evaluation
-from marl.cli import ALGOS
-from marl.run_folder import PROMPT_NONE, model_checkpoints, read_evaluations
+from marl.checkpointing import model_checkpoints
+from marl.registry import ALGOS, PROMPT_NONE
+from marl.run_folder import read_evaluations
 from sb3_ctx.common.files import write_atomically
 
 
@@ -54,7 +56,7 @@ def evaluate_checkpoint(spec: RunSpec, path: Path, episodes: int) -> dict[str, f
         steps that the predictor drove (``prompted_ratio``) with its mean ``relay_step``; ``None`` when the
         checkpoint's predictor has not been trained yet.
     """
-    model = ALGOS[spec.algo].load(path)
+    model = MultiAgentAlgorithm.load(path)
     if not model.prompter.active:
         return None
     seed = spec.seed + EVAL_SEED_OFFSET
@@ -101,7 +103,7 @@ def prompted_runs(results: Path, only: Sequence[str]) -> list[tuple[RunSpec, Pat
     found = []
     for spec in plan.runs:
         # The single-agent learners have no collaborative evaluation (their predictor acts in training only).
-        if spec.run_id not in main_grid or spec.prompt == PROMPT_NONE or spec.algo not in ALGOS:
+        if spec.run_id not in main_grid or spec.prompt == PROMPT_NONE or not ALGOS[spec.algo].multi_agent:
             continue
         if only and not any(text in spec.run_id for text in only):
             continue

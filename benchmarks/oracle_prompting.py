@@ -22,28 +22,58 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch as th
 
 from marl.algorithms import MultiAgentAlgorithm
-from marl.cli import build_parser, make_model, resolve_run_config, run_training
-from marl.run_folder import FINAL_MODEL_FILE, create_run_folder, read_evaluations, write_run_config
+from marl.experiment import make_model, parse_params, resolve_run_config, run_training
+from marl.run_folder import FINAL_MODEL_FILE, RunConfig, create_run_folder, read_evaluations, write_run_config
 from sb3_ctx.prompting.trajectory import Route, Trajectory
 
 # Route episodes are played on seeds no training or evaluation run uses.
 ROUTE_SEED = 500_000
 
 
-def train_args(
-    algo: str, task: str, prompt: str, seed: int, steps: int, root: Path, params: list[str], eval_freq: int
-) -> list[str]:
-    """:return: ``marl train`` arguments of one run: one thread, 20 evaluation episodes every ``eval_freq`` steps."""
-    args = ["train", "--algo", algo, "--env", task, "--prompt", prompt, "--seed", str(seed), "-n", str(steps)]
-    args += ["-f", str(root), "--eval-freq", str(eval_freq), "--eval-episodes", "20", "--save-freq", "0"]
-    args += ["--num-threads", "1"]
-    return args + (["--params", *params] if params else [])
+@dataclass(frozen=True)
+class OracleRun:
+    """
+    One run of this benchmark: one thread, 20 evaluation episodes every ``eval_freq`` steps, no checkpoints.
+
+    :param algo: Algorithm.
+    :param task: Task id.
+    :param prompt: Prompt kind.
+    :param seed: Seed.
+    :param steps: Env steps.
+    :param root: Root of its run folder.
+    :param params: ``--params`` items.
+    :param eval_freq: Env steps between evaluations.
+    """
+
+    algo: str
+    task: str
+    prompt: str
+    seed: int
+    steps: int
+    root: Path
+    params: tuple[str, ...]
+    eval_freq: int
+
+    def config(self) -> RunConfig:
+        """:return: Its run config, resolved as ``marl train`` resolves one."""
+        return resolve_run_config(
+            self.algo,
+            self.task,
+            prompt=self.prompt,
+            seed=self.seed,
+            n_timesteps=self.steps,
+            params=parse_params(self.params),
+            eval_freq=self.eval_freq,
+            eval_episodes=20,
+            save_freq=0,
+        )
 
 
 def run_folder(root: Path) -> Path | None:
@@ -58,25 +88,24 @@ def greedy_episodes(model_path: Path, n_episodes: int, seed: int = ROUTE_SEED) -
     return model.runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=seed)
 
 
-def train(argv: list[str], routes: list[Trajectory] | None = None, pretrain_epochs: int = 0) -> Path:
+def train(run: OracleRun, routes: list[Trajectory] | None = None, pretrain_epochs: int = 0) -> Path:
     """
-    Run ``marl train`` in-process; with ``routes``, build the prompter's route source from them first, and with
+    Train one run in-process; with ``routes``, build the prompter's route source from them first, and with
     ``pretrain_epochs`` also fit the predictor on all of them (as whole-episode routes) before the first step.
     """
-    args = build_parser().parse_args(argv)
-    config = resolve_run_config(args)
+    config = run.config()
     model = make_model(config)
     if routes is not None:
         model.prompter.build(routes, routes)
     if routes is not None and pretrain_epochs > 0:
         model.prompter.predictor.fit([Route.from_trajectory(t) for t in routes], epochs=pretrain_epochs)
         model.prompter.predictor_trained = True
-    folder = create_run_folder(args.log_folder, config.algo, config.prompt, config.env)
+    folder = create_run_folder(run.root, config.algo, config.prompt, config.env)
     write_run_config(folder, config)
     if routes is not None:
         returns = [float(t.rewards.sum()) for t in routes]
         (folder / "oracle.json").write_text(json.dumps({"route_episodes": len(routes), "route_returns": returns}))
-    status = run_training(model, config, folder, args, resume=False)
+    status = run_training(model, config, folder)
     if status != 0:
         raise SystemExit(status)
     return folder
@@ -109,10 +138,11 @@ def main() -> None:
     source_root = root / "source"
     source = run_folder(source_root)
     if source is None:
-        argv = train_args(
-            args.algo, args.task, "none", args.source_seed, args.source_steps, source_root, [], args.eval_freq
+        source = train(
+            OracleRun(
+                args.algo, args.task, "none", args.source_seed, args.source_steps, source_root, (), args.eval_freq
+            )
         )
-        source = train(argv)
     source_eval = read_evaluations(source).results.mean(axis=1)
     print(f"oracle source {source}: final greedy return {source_eval[-1]:.2f}")
     routes = greedy_episodes(source / FINAL_MODEL_FILE, args.route_episodes)
@@ -124,8 +154,8 @@ def main() -> None:
         if run_folder(seed_root) is not None:
             print(f"oracle seed {seed}: complete, skipped")
             continue
-        argv = train_args(args.algo, args.task, args.prompt, seed, args.budget, seed_root, params, args.eval_freq)
-        folder = train(argv, routes, args.pretrain_epochs)
+        run = OracleRun(args.algo, args.task, args.prompt, seed, args.budget, seed_root, tuple(params), args.eval_freq)
+        folder = train(run, routes, args.pretrain_epochs)
         print(f"oracle seed {seed}: {folder}, evaluations {read_evaluations(folder).results.mean(axis=1).round(1)}")
 
 

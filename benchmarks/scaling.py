@@ -54,7 +54,7 @@ from marl.bench.plan import resolved_hyperparameters
 from marl.bench.profile import format_param_value
 from marl.bench.runner import SINGLE_THREAD_ENV
 from marl.callbacks import EVAL_SEED_OFFSET, evaluate
-from marl.cli import parse_param_value
+from marl.experiment import parse_param_value
 from marl.run_folder import PROMPT_NONE, read_progress
 
 #: Training steps per N at --budget-scale 1 (see the module docstring).

@@ -384,15 +384,15 @@ def replay_evaluations(folder: Path, algo: str, seed: int, n_episodes: int) -> d
     import numpy as np
     import torch as th
 
+    from marl.algorithms import MultiAgentAlgorithm
     from marl.callbacks import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, make_eval_runner
-    from marl.cli import ALGOS
-    from marl.run_folder import model_checkpoints
+    from marl.checkpointing import model_checkpoints
 
     th.set_num_threads(1)  # as the run's own evaluations, so the greedy actions match bit for bit
     eval_seed = seed + EVAL_SEED_OFFSET
     replayed: dict[int, Any] = {}
     for steps, path in model_checkpoints(folder):
-        model = ALGOS[algo].load(path, device="cpu")
+        model = MultiAgentAlgorithm.load(path, device="cpu")
         runner = make_eval_runner(model, None, n_envs=min(n_episodes, MAX_EVAL_ENVS))
         episodes = runner.collect_episodes(n_episodes, 0.0, np.random.default_rng(eval_seed), seed=eval_seed)
         full = np.array([episode.episode_return() for episode in episodes])
@@ -408,13 +408,13 @@ def checkpoint_cost(folder: Path, algo: str, n_checkpoints: int) -> float:
 
     :return: Seconds, or NaN when the final buffer is missing.
     """
-    from marl.cli import ALGOS
-    from marl.run_folder import latest_checkpoint
+    from marl.algorithms import MultiAgentAlgorithm
+    from marl.checkpointing import latest_checkpoint
 
     checkpoint = latest_checkpoint(folder)
     if checkpoint is None:
         return math.nan
-    model = ALGOS[algo].load(checkpoint.model, device="cpu")
+    model = MultiAgentAlgorithm.load(checkpoint.model, device="cpu")
     model.load_replay_buffer(checkpoint.replay_buffer)
     with tempfile.TemporaryDirectory(dir=folder) as scratch:
         start = time.perf_counter()

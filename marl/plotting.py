@@ -34,6 +34,7 @@ evaluate at. Runs that share their evaluation steps (same ``--eval-freq``) are t
 
 from __future__ import annotations
 
+import glob
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -44,7 +45,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from marl.registry import prompt_label
 from marl.run_folder import (
+    CONFIG_FILE,
     EPISODES_COLUMN,
     PROMPT_NONE,
     TIMESTEPS_COLUMN,
@@ -459,3 +462,46 @@ def plot_learning_curves(
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(output, dpi=100)
+
+
+def expand_run_paths(paths: list[str]) -> list[Path]:
+    """
+    Run folders from the command line: folders, globs (expanded here when the shell did not), and folders
+    of runs (every run folder below them).
+
+    :param paths: The arguments.
+    :return: Run folders, without duplicates, in the order given.
+    """
+    folders: list[Path] = []
+    for text in paths:
+        matches = sorted(glob.glob(text)) if any(c in text for c in "*?[") else [text]
+        if not matches or not Path(matches[0]).exists():
+            raise FileNotFoundError(f"no run folder matches {text!r}")
+        for match in map(Path, matches):
+            if not match.is_dir():
+                raise ValueError(f"{match} is not a run folder")
+            below = [match] if (match / CONFIG_FILE).is_file() else sorted(p.parent for p in match.rglob(CONFIG_FILE))
+            if not below:
+                raise FileNotFoundError(f"{match} is not a run folder (no {CONFIG_FILE}) and holds none")
+            folders.extend(folder for folder in below if folder not in folders)
+    return folders
+
+
+def split_notes(groups: list[GroupCurve]) -> list[str]:
+    """
+    :param groups: From :func:`marl.plotting.group_curves` (default grouping).
+    :return: One line per algorithm and prompt mode drawn as several curves, naming what their runs differ in.
+    """
+    split: dict[tuple[str, str, str], list[GroupCurve]] = {}
+    for group in groups:
+        split.setdefault((group.env, group.algo, group.prompt), []).append(group)
+    notes = []
+    for (env, algo, prompt), members in split.items():
+        if len(members) > 1:
+            names = ", ".join(dict.fromkeys(name for group in members for name, _ in group.named))
+            method = prompt_label(algo, prompt)
+            notes.append(
+                f"{method} on {env}: {len(members)} curves, its runs differ in {names} "
+                "(--group-by algo,prompt draws one, listing the differences)"
+            )
+    return notes

@@ -15,26 +15,21 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
-from marl.callbacks import EVAL_SEED_OFFSET
-from marl.run_folder import PROMPT_NONE, RunConfig
 from marl.zoo_config import keyword_stand_in, valid_hyperparameters
-from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN, PromptedDRQN
+from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS
 from sb3_ctx.envs.vector import SingleAgentVecEnv
 
-#: Single-agent algorithm name to its plain and its prompted class.
-SINGLE_AGENT_ALGOS: dict[str, tuple[type[DRQN], type[PromptedDRQN]]] = {"drqn": (DRQN, PromptedDRQN)}
 #: The gymnasium ids ``sb3_ctx`` registers, on which the single-agent learners are trained.
 SINGLE_AGENT_ENVS: tuple[str, ...] = (*SINGLE_AGENT_TASKS, CARTPOLE_NO_VEL_ID)
 #: How a single-agent run steps its training envs: gymnasium envs in ``DummyVecEnv``, or a task batch
@@ -46,16 +41,6 @@ DEFAULT_SINGLE_AGENT_BACKEND = "gymnasium"
 ENV_SETTINGS = ("env_backend", "n_envs")
 
 
-def single_agent_class(algo: str, prompt: str) -> type[DRQN]:
-    """
-    :param algo: A key of :data:`SINGLE_AGENT_ALGOS`.
-    :param prompt: ``"none"``, ``"tree"`` or ``"pool"``.
-    :return: The plain class for ``"none"``, the prompted one otherwise.
-    """
-    plain, prompted = SINGLE_AGENT_ALGOS[algo]
-    return plain if prompt == PROMPT_NONE else prompted
-
-
 def check_single_agent_env(algo: str, env_id: str) -> None:
     """Refuse an env id the single-agent learners are not trained on, naming the valid ones."""
     if env_id not in SINGLE_AGENT_ENVS:
@@ -64,13 +49,13 @@ def check_single_agent_env(algo: str, env_id: str) -> None:
         )
 
 
-def single_agent_keywords(algo: str) -> Callable[..., None]:
+def single_agent_keywords(prompted: type[DRQN]) -> Callable[..., None]:
     """
-    :param algo: A key of :data:`SINGLE_AGENT_ALGOS`.
-    :return: A stand-in whose keyword arguments are what a zoo entry may set for ``algo``: the prompted class's
+    :param prompted: The prompted class of a single-agent learner.
+    :return: A stand-in whose keyword arguments are what a zoo entry may set for it: the prompted class's
         constructor arguments (a superset of the plain one's) and :data:`ENV_SETTINGS`.
     """
-    return keyword_stand_in([*valid_hyperparameters(SINGLE_AGENT_ALGOS[algo][1]), *ENV_SETTINGS])
+    return keyword_stand_in([*valid_hyperparameters(prompted), *ENV_SETTINGS])
 
 
 def split_env_settings(env_id: str, hyperparameters: dict[str, Any]) -> tuple[str, int, dict[str, Any]]:
@@ -111,31 +96,6 @@ def make_training_env(env_id: str, backend: str = DEFAULT_SINGLE_AGENT_BACKEND, 
     return VecMonitor(SingleAgentVecEnv(env_id, n_envs, backend=backend))
 
 
-def make_single_agent_model(config: RunConfig) -> DRQN:
-    """:return: The new, untrained model a run config describes."""
-    backend, n_envs, kwargs = split_env_settings(config.env, config.hyperparameters)
-    extra = {} if config.prompt == PROMPT_NONE else {"prompt": config.prompt}
-    model_class = single_agent_class(config.algo, config.prompt)
-    env = make_training_env(config.env, backend, n_envs)
-    return model_class(env, seed=config.seed, device=config.device, **extra, **kwargs)
-
-
-def load_single_agent_model(path: Path, config: RunConfig, device: str, train: bool = False) -> DRQN:
-    """
-    :param path: A model zip of the run.
-    :param config: The run's settings.
-    :param device: Torch device.
-    :param train: Attach a training env (seeded as the run was), to continue learning.
-    :return: The loaded model.
-    """
-    env = None
-    if train:
-        backend, n_envs, _ = split_env_settings(config.env, config.hyperparameters)
-        env = make_training_env(config.env, backend, n_envs)
-        env.seed(config.seed)
-    return single_agent_class(config.algo, config.prompt).load(path, env=env, device=device)
-
-
 def seeded_env(env_id: str, seed: int) -> VecEnv:
     """:return: One monitored gymnasium ``env_id`` in SB3's ``DummyVecEnv``, whose next reset starts from ``seed``."""
     env = make_training_env(env_id)
@@ -168,33 +128,6 @@ class SeededEvalCallback(EvalCallback):
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.seed)
         return super()._on_step()
-
-
-def single_agent_eval_callback(
-    config: RunConfig,
-    folder: Path,
-    verbose: int,
-    eval_freq: int,
-    callback_after_eval: BaseCallback | None = None,
-    save_best: bool = True,
-) -> SeededEvalCallback:
-    """
-    :param eval_freq: Callback calls between evaluations (each call is one step of every training env).
-    :param callback_after_eval: Run after every evaluation (it may stop training).
-    :param save_best: Also keep the best model as ``best_model.zip``.
-    :return: The run's periodic greedy evaluation, writing ``evaluations.npz``.
-    """
-    return SeededEvalCallback(
-        config.env,
-        seed=config.seed + EVAL_SEED_OFFSET,
-        n_eval_episodes=config.eval_episodes,
-        eval_freq=eval_freq,
-        log_path=str(folder),
-        best_model_save_path=str(folder) if save_best else None,
-        deterministic=True,
-        callback_after_eval=callback_after_eval,
-        verbose=verbose,
-    )
 
 
 def evaluate_single_agent(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> tuple[np.ndarray, ...]:

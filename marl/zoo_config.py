@@ -14,6 +14,8 @@ from sb3_ctx.prompting.config import PromptConfig
 #: The zoo configs and profiles that ship with the package (``marl/zoo_configs`` links to the repository's
 #: ``zoo_configs/``; a wheel holds a copy), found through the package wherever the current folder is.
 ZOO_CONFIG_DIR = Path(__file__).resolve().parent / "zoo_configs"
+#: How a run's ``config.yml`` names a shipped zoo config: by its place in the package, not by this machine's path.
+SHIPPED_PREFIX = "marl/zoo_configs/"
 DEFAULT_ENTRY = "default"
 # Keys of an entry that are not constructor arguments of the algorithm.
 RUN_KEYS = ("n_timesteps",)
@@ -45,6 +47,41 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise ValueError(f"{path} must map task ids to mappings of hyperparameters")
     return data
+
+
+def default_conf_path(algo: str) -> Path:
+    """
+    :param algo: Algorithm name.
+    :return: Its zoo config as shipped with the package, ``zoo_configs/<algo>.yml``.
+    """
+    path = ZOO_CONFIG_DIR / f"{algo}.yml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no zoo config for {algo}: looked for {path}; pass --conf")
+    return path
+
+
+def conf_file(name: str) -> Path:
+    """
+    :param name: A zoo config as ``--conf`` or a ``config.yml`` names it: a path, or a shipped config by its place
+        in the package (``marl/zoo_configs/paper-era/qmix.yml``), found wherever the current folder is.
+    :return: The file.
+    """
+    if name.startswith(SHIPPED_PREFIX):
+        return ZOO_CONFIG_DIR / name.removeprefix(SHIPPED_PREFIX)
+    return Path(name)
+
+
+def conf_name(path: Path, given: str | None = None) -> str:
+    """
+    :param path: A zoo config file.
+    :param given: How the user named it (``None``: the default).
+    :return: How ``config.yml`` records it: a shipped config by its place in the package (see :func:`conf_file`),
+        any other as given.
+    """
+    shipped = ZOO_CONFIG_DIR.resolve()
+    if path.resolve().is_relative_to(shipped):
+        return SHIPPED_PREFIX + path.resolve().relative_to(shipped).as_posix()
+    return given if given is not None else str(path)
 
 
 def valid_hyperparameters(constructor: Callable[..., Any], excluded: tuple[str, ...] = ("env", "task")) -> list[str]:

@@ -31,8 +31,8 @@ from marl.bench.records import (
 from marl.bench.report import REPORT_FILE
 from marl.bench.run_state import RunState, find_run_folder, inspect_run
 from marl.bench.runner import INTERRUPTED, LOG_FILE, wait_with_usage
+from marl.checkpointing import latest_checkpoint
 from marl.cli import main
-from marl.run_folder import latest_checkpoint
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import collaborative
@@ -69,6 +69,7 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     plan = load_plan(results)
     spec = plan.run("qmix/spread-3/seed0")
     folder = find_run_folder(results / spec.root, spec.task)
+    assert folder == results / spec.root and (folder / LOG_FILE).is_file()  # the run folder is the run's own
     (folder / "model.zip").unlink()
     assert inspect_run(spec, results) == RunState("complete", folder, 1200)
     evaluations = dict(np.load(folder / "evaluations.npz"))
@@ -224,7 +225,7 @@ def _wait_for_checkpoint(results: Path, process: subprocess.Popen[str], timeout:
     """:return: The one run's folder, once it holds a checkpoint."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and process.poll() is None:
-        folders = list((results / "raw").glob("*/*/seed0/*/*/config.yml"))
+        folders = list((results / "raw").glob("*/*/seed0/config.yml"))
         if folders and latest_checkpoint(folders[0].parent) is not None:
             return folders[0].parent
         time.sleep(0.2)

@@ -11,8 +11,12 @@ import pytest
 from marl.bench.plan import RunSpec, expand, load_plan, resolved_hyperparameters, select_runs, write_plan
 from marl.bench.profile import Profile, format_param_value, load_profile
 from marl.bench.run_state import RunState, inspect_run
-from marl.cli import main, parse_params
-from marl.run_folder import RunConfig, checkpoint_paths, write_run_config
+from marl.bench.runner import LOG_FILE, clear_run_folder
+from marl.checkpointing import checkpoint_paths
+from marl.cli import main
+from marl.experiment import parse_params
+from marl.run_folder import RunConfig, write_run_config
+from marl.zoo_config import ZOO_CONFIG_DIR, conf_file
 
 
 def _profile(**changes):
@@ -84,7 +88,10 @@ def test_paper_era_profile_trains_every_multi_agent_run_with_its_own_zoo_configs
     assert {run.conf for run in plan.runs} == {"paper-era"}
     ours = plan.run(dict(plan.ablations["ours_iql_reference5"])["ours"][0])
     args = ours.train_args(tmp_path)
-    assert args[args.index("--conf") + 1] == str(Path("zoo_configs", "paper-era", "iql.yml"))
+    # The shipped config by its place in the package (found from any folder), the run folder itself.
+    assert args[args.index("--conf") + 1] == "marl/zoo_configs/paper-era/iql.yml"
+    assert conf_file("marl/zoo_configs/paper-era/iql.yml") == ZOO_CONFIG_DIR / "paper-era" / "iql.yml"
+    assert args[args.index("--run-folder") + 1] == str(tmp_path / ours.root) and "-f" not in args
     assert ours.params == (("prompt_config.preset", "ours"), ("env_backend", "vector"))
     # The paper preset is the main grid's tree run, and the conf's values are what the runs resolve to.
     assert dict(plan.ablations["ours_qmix_spread3"])["paper"] == plan.methods["spread-3/qmix/tree"]
@@ -203,6 +210,21 @@ def test_inspect_run_tells_new_stale_resumable_and_complete_runs(tmp_path):
     _evaluations(folder, [500, 1000])
     (folder / "model.zip").write_bytes(b"")
     assert inspect_run(spec, tmp_path) == RunState("complete", folder, 1000)
+
+
+def test_a_stale_run_folder_is_cleared_but_for_its_log(tmp_path):
+    spec = expand(_profile(prompts=["none"])).runs[0]
+    root = tmp_path / spec.root
+    root.mkdir(parents=True)
+    write_run_config(root, RunConfig(**{**spec.run_settings, "device": "cpu"}))
+    (root / "checkpoints").mkdir()
+    (root / LOG_FILE).write_text("the first attempt\n")
+    assert inspect_run(spec, tmp_path) == RunState("new", stale=root)
+    clear_run_folder(root, keep=root / LOG_FILE)
+    assert [path.name for path in root.iterdir()] == [LOG_FILE]
+    old = _run_folder(tmp_path / "old", spec)  # a set made before: the run folder below the run's root
+    clear_run_folder(old, keep=tmp_path / "old" / spec.root / LOG_FILE)
+    assert not old.exists()
 
 
 def test_inspect_run_refuses_folders_of_other_runs(tmp_path):

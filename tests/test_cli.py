@@ -13,18 +13,12 @@ import pytest
 import torch as th
 import yaml
 
-from marl import IQL, QMIX, VDN, MultiAgentAlgorithm, evaluate
+from marl import QMIX, VDN, MultiAgentAlgorithm, evaluate
 from marl.callbacks import EVAL_SEED_OFFSET
-from marl.cli import (
-    ALGOS,
-    build_parser,
-    constructor_keywords,
-    default_conf_path,
-    main,
-    parse_params,
-    resolve_run_config,
-)
+from marl.cli import main
+from marl.experiment import parse_params, resolve_run_config
 from marl.plotting import RunCurve, aggregate
+from marl.registry import ALGOS
 from marl.run_folder import (
     AppendingCSVOutputFormat,
     Evaluations,
@@ -36,7 +30,7 @@ from marl.run_folder import (
     truncate_progress,
     write_run_config,
 )
-from marl.zoo_config import read_yaml, resolve_hyperparameters
+from marl.zoo_config import default_conf_path, read_yaml, resolve_hyperparameters
 from sb3_ctx.drqn import DRQN, PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig
 
@@ -112,7 +106,8 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     assert evaluations.timesteps.tolist() == [100, 200]
     assert evaluations.results.shape == (2, 2) and np.all(evaluations.ep_lengths == 25)
 
-    model = ALGOS[algo].load(folder / "model.zip")
+    model = MultiAgentAlgorithm.load(folder / "model.zip")
+    assert type(model).__name__ == algo.upper()
     assert model.num_timesteps == 200 and model.prompt == (None if prompt == "none" else prompt)
     checkpoints = sorted(path.name for path in (folder / "checkpoints").iterdir())
     newest = ["rl_model_replay_buffer_200_steps.pkl", "rl_model_training_state_200_steps.pkl"]
@@ -310,15 +305,15 @@ def test_parse_params_reads_yaml_scalars_aliases_and_prompt_fields():
 
 
 def test_constructor_keywords_see_through_qmix_kwargs():
-    names = set(_parameter_names(QMIX))
+    names = set(_parameter_names("qmix"))
     assert {"learning_rate", "batch_size", "prompt_config", "mixing_embed_dim", "hypernet_hidden_dim"} <= names
-    assert "mixing_embed_dim" not in _parameter_names(IQL)
+    assert "mixing_embed_dim" not in _parameter_names("iql")
 
 
-def _parameter_names(algorithm: type[MultiAgentAlgorithm]) -> list[str]:
+def _parameter_names(algo: str) -> list[str]:
     import inspect
 
-    return list(inspect.signature(constructor_keywords(algorithm)).parameters)
+    return list(inspect.signature(ALGOS[algo].keywords()).parameters)
 
 
 @pytest.mark.parametrize("algo", ["qmix", "iql", "vdn"])
@@ -326,7 +321,7 @@ def test_shipped_zoo_configs_resolve_for_every_task(algo):
     data = read_yaml(default_conf_path(algo))
     assert set(ZOO_TASKS) <= set(data)
     for task in ZOO_TASKS:
-        hyperparameters, n_timesteps = resolve_hyperparameters(data, task, constructor_keywords(ALGOS[algo]))
+        hyperparameters, n_timesteps = resolve_hyperparameters(data, task, ALGOS[algo].keywords())
         prompt_config = PromptConfig.from_dict(hyperparameters["prompt_config"])
         assert n_timesteps >= 100_000 and prompt_config.switch_threshold == 0.1
         assert (prompt_config.sample_width, prompt_config.prune_width, prompt_config.predictor_train_interval) == (
@@ -340,8 +335,7 @@ def test_shipped_zoo_configs_resolve_for_every_task(algo):
 
 
 def test_a_seed_is_drawn_and_recorded_when_not_given():
-    args = build_parser().parse_args(["train", "--algo", "iql", "--env", "tag-3"])
-    config = resolve_run_config(args)
+    config = resolve_run_config("iql", "tag-3")
     assert isinstance(config.seed, int) and 0 <= config.seed < 2**31
     assert config.n_timesteps == 300_000 and config.prompt == "none" and config.eval_freq == 5000
 

@@ -22,14 +22,9 @@ import pytest
 import torch as th
 
 from marl import IQL, QMIX
+from marl.checkpointing import DISK_RESERVE_BYTES, RunCheckpointCallback, latest_checkpoint
 from marl.cli import main as run
-from marl.run_folder import (
-    DISK_RESERVE_BYTES,
-    EVALUATIONS_FILE,
-    FINAL_MODEL_FILE,
-    RunCheckpointCallback,
-    latest_checkpoint,
-)
+from marl.run_folder import EVALUATIONS_FILE, FINAL_MODEL_FILE
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.resume import _TrainingStatePickler, global_rng_state, set_global_rng_state
 from sb3_ctx.drqn import DRQN, PromptedDRQN

@@ -7,8 +7,8 @@ import pytest
 from stable_baselines3.common.callbacks import BaseCallback
 
 from marl import QMIX
-from marl.cli import parse_params
 from marl.controller import MultiAgentController
+from marl.experiment import parse_params
 from sb3_ctx.common.episode_storage import EpisodeStorage
 from sb3_ctx.drqn import PromptedDRQN
 from sb3_ctx.prompting.bridge import start_advantages, top_trajectories

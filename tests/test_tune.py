@@ -8,12 +8,14 @@ import numpy as np
 import optuna
 import pytest
 
-from marl.cli import ALGOS, default_conf_path, main, make_model, nest_params
+from marl.cli import main
+from marl.experiment import make_model, nest_params
+from marl.registry import MULTI_AGENT_ALGOS
 from marl.run_folder import read_evaluations, read_run_config
 from marl.tuning.cli import split_trials
 from marl.tuning.spaces import suggest
 from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
-from marl.zoo_config import read_yaml
+from marl.zoo_config import default_conf_path, read_yaml
 
 TUNE = ["tune", "--algo", "qmix", "--env", "spread-3", "-n", "600", "--eval-freq", "300", "--eval-episodes", "2"]
 
@@ -31,7 +33,7 @@ def test_split_trials_spreads_the_remaining_trials_over_at_most_jobs_workers():
 
 
 @pytest.mark.parametrize(
-    ("algo", "env", "prompt"), [*((a, "spread-3", "tree") for a in ALGOS), ("drqn", "spread-1", "pool")]
+    ("algo", "env", "prompt"), [*((a, "spread-3", "tree") for a in MULTI_AGENT_ALGOS), ("drqn", "spread-1", "pool")]
 )
 def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
     from marl.tuning.study import trial_config
@@ -40,7 +42,7 @@ def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(20):
         trial = study.ask()
-        params = suggest(trial, algo, settings.single_agent, prompted=True)
+        params = suggest(trial, algo, prompted=True)
         config = trial_config(settings, params)  # validated as marl train --params would
         assert config.hyperparameters["learning_rate"] == params["learning_rate"]
         assert config.hyperparameters["prompt_config"]["switch_threshold"] == params["prompt_config.switch_threshold"]

@@ -18,8 +18,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 from marl import IQL, QMIX, VDN, evaluate
 from marl.callbacks import make_eval_runner
 from marl.cli import main as marl_main
-from marl.cli import record_episode
 from marl.controller import MultiAgentController
+from marl.registry import record_episode
 from marl.run_folder import RunConfig, read_run_config, write_run_config
 from marl.runner import ParallelRunner
 from sb3_ctx.drqn import DRQN, PromptedDRQN

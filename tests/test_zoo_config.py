@@ -5,8 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from marl.cli import default_conf_path
-from marl.zoo_config import ZOO_CONFIG_DIR, read_yaml, resolve_hyperparameters
+from marl.zoo_config import ZOO_CONFIG_DIR, default_conf_path, read_yaml, resolve_hyperparameters
 
 
 class ToyAlgorithm:

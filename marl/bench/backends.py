@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import multiprocessing
 import os
 import signal
 import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
 Item = TypeVar("Item")
@@ -169,12 +170,19 @@ def _run_local(fn: Callable[[Item], Result], items: list[Item], jobs: int) -> It
         ProcessPoolExecutor(max_workers=jobs, initializer=_start_local_worker, initargs=(stop,)) as pool,
         _stop_on_signals(stop.set),
     ):
-        futures = {pool.submit(_local_call, fn, item): item for item in items}
+        # At most `jobs` calls submitted at a time, the next once a result was yielded: a call starts only when a
+        # worker is free for it, after the caller handled the one before (its output comes first).
+        waiting = iter(items)
+        running = {pool.submit(_local_call, fn, item): item for item in itertools.islice(waiting, jobs)}
         try:
-            for future in as_completed(futures):
-                result = future.result()
-                if not isinstance(result, _NotStarted):
-                    yield futures[future], result
+            while running:
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in done:
+                    item, result = running.pop(future), future.result()
+                    if not isinstance(result, _NotStarted):
+                        yield item, result
+                    for following in itertools.islice(waiting, 0 if stop.is_set() else 1):
+                        running[pool.submit(_local_call, fn, following)] = following
         except BaseException:
             stop.set()
             raise

@@ -6,6 +6,7 @@
 
     marl bench --profile quick --results results/quick --jobs 2
     marl bench --profile quick --results results/quick --dry-run
+    marl bench --profile smoke --dry-run                                   # the runs of a profile
     marl bench --profile quick --results results/try --only spread-3 --budget 5000
     marl bench --profile paper --results results/paper --backend ray --ray-address auto
     marl report results/quick --out docs/results.md
@@ -30,8 +31,11 @@ from marl.bench.backends import BACKENDS, init_ray
 from marl.bench.plan import expand, select_runs, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
-from marl.bench.run_state import COMPLETE, NEW, RESUME, inspect_runs
+from marl.bench.run_state import COMPLETE, NEW, RESUME, RunState, inspect_runs
 from marl.bench.runner import INTERRUPTED, run_grid, steps_done
+
+#: What ``--dry-run`` without ``--results`` shows as the results folder in the commands it lists.
+DRY_RUN_RESULTS = "RESULTS"
 
 
 def add_commands(commands: Any) -> None:
@@ -43,7 +47,9 @@ def add_commands(commands: Any) -> None:
     bench = commands.add_parser("bench", help="run an experiment grid from a profile")
     bench.set_defaults(handler=bench_command)
     bench.add_argument("--profile", required=True, help="profile name (zoo_configs/profiles/<name>.yml) or path")
-    bench.add_argument("--results", required=True, help="results folder (plan.json, runs.csv, summary.json, raw/)")
+    bench.add_argument(
+        "--results", help="results folder (plan.json, runs.csv, summary.json, raw/); --dry-run: optional"
+    )
     bench.add_argument("--jobs", type=int, help="runs side by side (default: local 1, ray one per CPU of the cluster)")
     bench.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or Ray tasks")
     bench.add_argument("--ray-address", help="Ray cluster to run on (default: start a local Ray instance)")
@@ -54,7 +60,7 @@ def add_commands(commands: Any) -> None:
     bench.add_argument(
         "--flush-denormals",
         action="store_true",
-        dest="runs_flush_denormals",  # for the runs' processes, not this one (see marl.cli.main)
+        dest="runs_flush_denormals",  # for the runs' processes, not this one (the marl command's own flag)
         help="start every marl train with --flush-denormals (recorded per process in runs.csv)",
     )
     bench.add_argument(
@@ -85,12 +91,16 @@ def bench_command(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     if args.budget is not None:
         profile = profile.with_budget(args.budget)
+    if args.results is None and not args.dry_run:
+        raise ValueError("marl bench needs --results DIR (only --dry-run goes without: it lists every run as new)")
     plan = expand(profile)
-    results = Path(args.results).resolve()
+    results = Path(args.results).resolve() if args.results is not None else Path(DRY_RUN_RESULTS)
     selected = select_runs(plan, args.only, ablations=not args.no_ablations)
     if not selected:
         raise ValueError(f"--only {' '.join(args.only)} matches no run of profile {profile.name!r}")
-    states = inspect_runs(selected, results)
+    states = (
+        inspect_runs(selected, results) if args.results is not None else [(spec, RunState(NEW)) for spec in selected]
+    )
     if not args.dry_run:
         write_plan(plan, results)
     todo = [spec for spec, state in states if state.action != COMPLETE]

@@ -13,11 +13,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from marl.algorithms import LEGACY_ENV_BACKEND
 from marl.bench.profile import Profile, format_param_value, zoo_config
-from marl.cli import ALGOS, parse_params, run_hyperparameters
-from marl.run_folder import PROMPT_NONE, run_group_folder
-from marl.zoo_config import ZOO_CONFIG_DIR
+from marl.experiment import parse_params, run_hyperparameters
+from marl.registry import ALGOS, PROMPT_NONE, prompt_label
+from marl.run_folder import run_group_folder
+from marl.zoo_config import SHIPPED_PREFIX, ZOO_CONFIG_DIR
 
 PLAN_FILE = "plan.json"
 RAW_DIR = "raw"
@@ -59,7 +59,11 @@ class RunSpec:
 
     @property
     def root(self) -> Path:
-        """:return: The run's ``-f`` root, relative to the results folder."""
+        """
+        :return: The run's folder, relative to the results folder (in sets made before it was the run folder
+            itself, the ``-f`` root of the run folder ``<group>/<task>_<k>``: see
+            :func:`~marl.bench.run_state.find_run_folder`).
+        """
         return Path(RAW_DIR) / self.run_id
 
     @property
@@ -85,11 +89,11 @@ class RunSpec:
     def train_args(self, results: Path) -> list[str]:
         """
         :param results: The results folder.
-        :return: ``marl`` arguments that start this run.
+        :return: ``marl`` arguments that start this run, from any folder: the zoo config by its place in the package.
         """
         args = ["train", "--algo", self.algo, "--env", self.task, "--prompt", self.prompt, "--seed", str(self.seed)]
-        conf = Path("zoo_configs") / zoo_config(self.algo, self.conf)
-        args += ["-n", str(self.budget), "-f", str(results / self.root), "--conf", str(conf)]
+        conf = SHIPPED_PREFIX + zoo_config(self.algo, self.conf).as_posix()
+        args += ["-n", str(self.budget), "--run-folder", str(results / self.root), "--conf", conf]
         args += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
         args += ["--save-freq", str(self.save_freq)]
         if self.params:
@@ -107,8 +111,9 @@ class RunSpec:
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
         """:return: The inverse of :meth:`to_dict` (a multi-agent run without ``env_backend`` gets ``mpe2``)."""
         params = dict(data.get("params", {}))
-        if data["algo"] in ALGOS and ENV_BACKEND not in params:
-            params[ENV_BACKEND] = LEGACY_ENV_BACKEND  # planned before the option existed: mpe2 envs
+        legacy = ALGOS[data["algo"]].legacy_env_backend
+        if legacy is not None and ENV_BACKEND not in params:
+            params[ENV_BACKEND] = legacy  # planned before the option existed: mpe2 envs
         return cls(**{**data, "params": tuple(params.items())})
 
 
@@ -161,9 +166,8 @@ def method_key(task: str, algo: str, prompt: str) -> str:
     return f"{task}/{algo}/{prompt}"
 
 
-def method_label(algo: str, prompt: str) -> str:
-    """:return: ``"QMIX+tree"`` or ``"QMIX"`` (as ``marl`` labels runs)."""
-    return algo.upper() + ("" if prompt == PROMPT_NONE else f"+{prompt}")
+#: ``"QMIX+tree"`` or ``"QMIX"`` (as ``marl`` labels runs).
+method_label = prompt_label
 
 
 def resolved_hyperparameters(
@@ -204,14 +208,14 @@ def expand(profile: Profile) -> Plan:
     runs: dict[str, RunSpec] = {}
 
     def conf_of(algo: str) -> str:
-        return profile.conf if algo in ALGOS else ""  # the single-agent grid keeps zoo_configs/<algo>.yml
+        return profile.conf if ALGOS[algo].multi_agent else ""  # the single-agent grid keeps zoo_configs/<algo>.yml
 
     def spec(algo: str, prompt: str, task: str, seed: int, extra: tuple[tuple[str, Any], ...], slug: str) -> RunSpec:
         group = run_group_folder("", algo, prompt).as_posix()
         run_id = "/".join(part for part in (group, task, slug, f"seed{seed}") if part)
         params = tuple(profile.params_of(task).items()) + extra
         conf = conf_of(algo)
-        if algo in ALGOS and ENV_BACKEND not in dict(params):
+        if ALGOS[algo].legacy_env_backend is not None and ENV_BACKEND not in dict(params):
             params += ((ENV_BACKEND, zoo_env_backend(algo, task, conf)),)
         new = RunSpec(
             run_id, algo, prompt, task, seed, profile.budget, profile.eval_freq, profile.eval_episodes,

@@ -12,8 +12,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from marl.cli import ALGOS, PROMPTS
-from marl.single_agent import SINGLE_AGENT_ALGOS
+from marl.registry import MULTI_AGENT_ALGOS, PROMPTS, SINGLE_AGENT_ALGOS
 from marl.zoo_config import ZOO_CONFIG_DIR, load_yaml_file
 from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 
@@ -130,8 +129,8 @@ class Ablation:
         return cls(
             name=name,
             title=str(data["title"]),
-            algo=_choice_list([data["algo"]], list(ALGOS), f"{where}: algo")[0],
-            prompt=_choice_list([data["prompt"]], PROMPTS, f"{where}: prompt")[0],
+            algo=_choice_list([data["algo"]], MULTI_AGENT_ALGOS, f"{where}: algo")[0],
+            prompt=_choice_list([data["prompt"]], list(PROMPTS), f"{where}: prompt")[0],
             task=_task_list([data["task"]], f"{where}: task")[0],
             seeds=_int_list(data["seeds"], f"{where}: seeds"),
             param=data["param"],
@@ -180,8 +179,8 @@ class SingleAgentGrid:
         if overlap:
             raise ValueError(f"{where}: tasks {overlap} are also the main grid's tasks; a task belongs to one grid")
         return cls(
-            algos=_choice_list(data["algos"], list(SINGLE_AGENT_ALGOS), f"{where}: algos"),
-            prompts=_choice_list(data["prompts"], PROMPTS, f"{where}: prompts"),
+            algos=_choice_list(data["algos"], SINGLE_AGENT_ALGOS, f"{where}: algos"),
+            prompts=_choice_list(data["prompts"], list(PROMPTS), f"{where}: prompts"),
             tasks=own_tasks,
             seeds=_int_list(data["seeds"], f"{where}: seeds") if "seeds" in data else seeds,
             params=_params(data["params"], f"{where}: params") if "params" in data else params,
@@ -276,7 +275,7 @@ class Profile:
         tasks = _task_list(data["tasks"], f"{source}: tasks")
         single_agent = data.get("single_agent")
         conf = str(data.get("conf") or "")
-        algos = _choice_list(data["algos"], list(ALGOS), f"{source}: algos")
+        algos = _choice_list(data["algos"], MULTI_AGENT_ALGOS, f"{source}: algos")
         for algo in algos:
             if not (ZOO_CONFIG_DIR / zoo_config(algo, conf)).is_file():
                 raise ValueError(f"{source}: conf {conf!r} has no {algo}.yml (looked for {zoo_config(algo, conf)})")
@@ -285,7 +284,7 @@ class Profile:
             budget=budget,
             seeds=seeds,
             algos=algos,
-            prompts=_choice_list(data["prompts"], PROMPTS, f"{source}: prompts"),
+            prompts=_choice_list(data["prompts"], list(PROMPTS), f"{source}: prompts"),
             tasks=tasks,
             eval_freq=_positive_int(data["eval_freq"], f"{source}: eval_freq"),
             eval_episodes=_positive_int(data["eval_episodes"], f"{source}: eval_episodes"),

@@ -1,13 +1,13 @@
 """
 Where a run of a plan stands in its results folder: complete (skipped), resumable from a checkpoint, or to start.
 
-Every run trains into its own ``-f`` root ``<results>/raw/<run id>/``, so finding, skipping and resuming a run is
-deterministic:
+Every run trains into its own folder ``<results>/raw/<run id>/`` (in sets made before, into the run folder
+``<group>/<task>_<k>`` under it), so finding, skipping and resuming a run is deterministic:
 
 - a run whose folder holds evaluations up to the budget is complete and skipped (its model may be absent:
   committed result sets keep only each run's config.yml, progress.csv and evaluations.npz);
 - a run interrupted after a checkpoint continues with ``marl train --resume``;
-- a run folder with no checkpoint is removed and the run starts over.
+- a run folder with no checkpoint is cleared (but for its ``train.log``) and the run starts over.
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from marl.bench.plan import ENV_BACKEND, RunSpec
-from marl.cli import ALGOS
-from marl.run_folder import CONFIG_FILE, FINAL_MODEL_FILE, latest_checkpoint, read_evaluations, read_run_config
+from marl.checkpointing import latest_checkpoint
+from marl.registry import ALGOS
+from marl.run_folder import CONFIG_FILE, FINAL_MODEL_FILE, read_evaluations, read_run_config
 
 NEW, RESUME, COMPLETE = "new", "resume", "complete"
 
@@ -42,10 +43,13 @@ class RunState:
 
 def find_run_folder(root: Path, task: str) -> Path | None:
     """
-    :param root: A run's ``-f`` root.
+    :param root: A run's folder in the results folder (:attr:`RunSpec.root`).
     :param task: Its task id.
-    :return: The one ``marl`` run folder under it (``<group>/<task>_<k>`` with a ``config.yml``), or ``None``.
+    :return: Its ``marl`` run folder (the one with a ``config.yml``): ``root`` itself, or in a set made before,
+        the one ``<group>/<task>_<k>`` under it; ``None`` if there is none yet.
     """
+    if (root / CONFIG_FILE).is_file():
+        return root
     folders = sorted(path.parent for path in root.glob(f"*/{task}_*/{CONFIG_FILE}"))
     if len(folders) > 1:
         raise ValueError(f"{root} holds several run folders {[str(f) for f in folders]}; keep one of them")
@@ -78,7 +82,7 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
     config = read_run_config(folder)
     expected = spec.run_settings
     found = {name: getattr(config, name) for name in expected}
-    if spec.algo in ALGOS and ENV_BACKEND not in found["params"]:
+    if ALGOS[spec.algo].legacy_env_backend is not None and ENV_BACKEND not in found["params"]:
         # Its backend came from the zoo config (recorded in its hyperparameters) or, for a run made before the
         # option existed, was mpe2 (what read_run_config fills in).
         found["params"] = {**found["params"], ENV_BACKEND: config.hyperparameters.get(ENV_BACKEND)}

@@ -18,15 +18,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import marl
 from marl.bench.backends import run_tasks
 from marl.bench.plan import RunSpec
 from marl.bench.records import Attempt, append_run_row, now
 from marl.bench.run_state import COMPLETE, RESUME, find_run_folder, inspect_run, is_complete
-from marl.run_folder import latest_checkpoint, prune_replay_buffers
+from marl.checkpointing import latest_checkpoint, prune_replay_buffers
 
-#: Where ``marl train`` runs: the zoo config paths of a plan (``zoo_configs/<algo>.yml``) are relative to it.
-REPO_ROOT = Path(marl.__file__).resolve().parent.parent
 LOG_FILE = "train.log"
 #: One thread per run: small networks, and ``--jobs`` runs share the cores.
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -50,6 +47,28 @@ def steps_done(spec: RunSpec, results: Path) -> int:
         return spec.budget
     checkpoint = latest_checkpoint(folder)
     return 0 if checkpoint is None else checkpoint.timesteps
+
+
+def shown_path(path: Path) -> Path:
+    """:return: ``path`` relative to the current folder when it is below it (as a user names it), else as is."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
+
+
+def clear_run_folder(folder: Path, keep: Path) -> None:
+    """Delete a run folder with no checkpoint, or (a run folder that is the run's root) all in it but ``keep``."""
+    if keep.parent != folder:
+        shutil.rmtree(folder)
+        return
+    for path in folder.iterdir():
+        if path == keep:
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def train_run(
@@ -78,18 +97,17 @@ def train_run(
         if state.action == COMPLETE:
             return None
         if state.stale is not None:
-            shutil.rmtree(state.stale)  # it has no checkpoint: nothing in it can be continued
+            clear_run_folder(state.stale, keep=root / LOG_FILE)  # no checkpoint: nothing in it can be continued
         args = ["train", "--resume", str(state.folder)] if state.action == RESUME else spec.train_args(results)
         command = [sys.executable, "-m", "marl", *args, "--num-threads", "1"]
         command += ["--flush-denormals"] if flush_denormals else []
         attempt = Attempt(spec, state.action, state.steps, now(), flush_denormals=flush_denormals)
         steps = f" from step {state.steps}" if state.steps else ""
-        print(f"start: {spec.run_id} ({state.action}{steps})", flush=True)
+        print(f"start: {spec.run_id} ({state.action}{steps}), log {shown_path(root / LOG_FILE)}", flush=True)
         start = time.perf_counter()
         # Its own session: a Ctrl-C in the terminal reaches the driver only, which stops each run once.
         process = subprocess.Popen(
             command,
-            cwd=REPO_ROOT,
             env={**os.environ, **SINGLE_THREAD_ENV},
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -153,7 +171,8 @@ def run_grid(
                 continue
             append_run_row(results, attempt, jobs)
             finished.append(attempt)
-            status = STATUS.get(attempt.returncode, f"FAILED (exit {attempt.returncode}, see its {LOG_FILE})")
+            log = shown_path(results / attempt.spec.root / LOG_FILE)
+            status = STATUS.get(attempt.returncode, f"FAILED (exit {attempt.returncode}, see {log})")
             echo(
                 f"[{len(finished)}/{len(todo)}] {status}: {attempt.spec.run_id} in {attempt.wall_s:.0f} s "
                 f"(steps {attempt.start_step} -> {attempt.end_step})"

@@ -19,6 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from marl.bench.backends import BACKENDS, run_tasks
+from marl.experiment import run_hyperparameters
+from marl.registry import PROMPTS
+from marl.zoo_config import conf_file, conf_name, default_conf_path
+
 DEFAULT_TUNE_EVAL_FREQ = 5000
 DEFAULT_TUNE_JOBS = 1
 
@@ -30,8 +35,6 @@ def add_tune_parser(commands: argparse._SubParsersAction, int_at_least: Callable
     :param commands: The ``marl`` subparsers.
     :param int_at_least: The argument type factory of ``marl``'s integer flags.
     """
-    from marl.bench.backends import BACKENDS  # here, not on top: marl.bench imports marl.cli, which imports this
-
     tune = commands.add_parser("tune", help="search hyperparameters with Optuna into a tuning folder")
     tune.set_defaults(handler=tune_command)
     tune.add_argument("--algo", required=True, help="algorithm (qmix, iql, vdn, drqn)")
@@ -76,9 +79,7 @@ def tune_command(args: argparse.Namespace) -> int:
         raise ValueError("marl tune needs Optuna: pip install 'sb3-ctx[ray]'") from error
     from optuna.trial import TrialState
 
-    from marl.bench.backends import run_tasks
-    from marl.cli import PROMPTS, default_conf_path, run_hyperparameters
-    from marl.tuning.study import (
+    from marl.tuning.study import (  # Optuna's: only for this command
         BEST_FILE,
         TrialBatch,
         TuneSettings,
@@ -91,7 +92,7 @@ def tune_command(args: argparse.Namespace) -> int:
 
     if args.prompt not in PROMPTS:
         raise ValueError(f"--prompt must be one of {list(PROMPTS)}, got {args.prompt!r}")
-    conf = Path(args.conf) if args.conf is not None else default_conf_path(args.algo)
+    conf = conf_file(args.conf) if args.conf is not None else default_conf_path(args.algo)
     _, conf_steps = run_hyperparameters(args.algo, args.env, args.prompt, conf, {})  # bad ids fail here
     n_timesteps = args.n_timesteps or conf_steps
     if n_timesteps is None:
@@ -106,7 +107,7 @@ def tune_command(args: argparse.Namespace) -> int:
         seed=args.seed,
         eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes,
-        conf=str(conf),
+        conf=conf_name(conf, args.conf),
     )
     if args.ray_address is not None and args.backend != "ray":
         raise ValueError("--ray-address needs --backend ray")

@@ -9,6 +9,8 @@ ones the paper's Table 3 settings, which the paper says it chose per task; ``pro
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import optuna
@@ -73,15 +75,25 @@ def suggest_prompt(trial: optuna.Trial) -> dict[str, Any]:
     return {PROMPT_PREFIX + name: value for name, value in fields.items()}
 
 
-def suggest(trial: optuna.Trial, algo: str, single_agent: bool, prompted: bool) -> dict[str, Any]:
+#: ``--algo`` name to the suggestion of its hyperparameters.
+SEARCH_SPACES: dict[str, Callable[[optuna.Trial], dict[str, Any]]] = {
+    "qmix": functools.partial(suggest_multi_agent, algo="qmix"),
+    "iql": functools.partial(suggest_multi_agent, algo="iql"),
+    "vdn": functools.partial(suggest_multi_agent, algo="vdn"),
+    "drqn": suggest_single_agent,
+}
+
+
+def suggest(trial: optuna.Trial, algo: str, prompted: bool) -> dict[str, Any]:
     """
     :param trial: The trial.
     :param algo: The ``--algo`` choice.
-    :param single_agent: Whether ``algo`` is a single-agent learner (DRQN).
     :param prompted: Whether the run prompts (then ``prompt_config`` is searched too).
     :return: Every suggested value, by ``--params`` key.
     """
-    params = suggest_single_agent(trial) if single_agent else suggest_multi_agent(trial, algo)
+    if algo not in SEARCH_SPACES:
+        raise ValueError(f"marl tune has no search space for {algo!r}; it searches {', '.join(SEARCH_SPACES)}")
+    params = SEARCH_SPACES[algo](trial)
     if prompted:
         params.update(suggest_prompt(trial))
     return params

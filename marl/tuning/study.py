@@ -20,17 +20,11 @@ import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from marl.cli import make_eval_callback, make_model, nest_params, run_hyperparameters
-from marl.run_folder import (
-    PROMPT_NONE,
-    EpisodeCountCallback,
-    RunConfig,
-    configure_run_logger,
-    create_run_folder,
-    write_run_config,
-)
-from marl.single_agent import SINGLE_AGENT_ALGOS
+from marl.experiment import make_eval_callback, make_model, nest_params, resolve_run_config, run_hyperparameters
+from marl.registry import PROMPT_NONE
+from marl.run_folder import EpisodeCountCallback, RunConfig, configure_run_logger, create_run_folder, write_run_config
 from marl.tuning.spaces import suggest
+from marl.zoo_config import conf_file
 from sb3_ctx.common.files import write_atomically
 
 STUDY_NAME = "marl-tune"
@@ -56,7 +50,7 @@ class TuneSettings:
     :param seed: Seed of every trial's run (trials differ only by their hyperparameters) and of the sampler.
     :param eval_freq: Env steps between evaluations (each one a report to the pruner).
     :param eval_episodes: Episodes per evaluation.
-    :param conf: The zoo config the unsearched hyperparameters come from.
+    :param conf: The zoo config the unsearched hyperparameters come from (as ``config.yml`` names it).
     """
 
     algo: str
@@ -67,11 +61,6 @@ class TuneSettings:
     eval_freq: int
     eval_episodes: int
     conf: str
-
-    @property
-    def single_agent(self) -> bool:
-        """:return: Whether the learner is a single-agent one (DRQN)."""
-        return self.algo in SINGLE_AGENT_ALGOS
 
     def to_dict(self) -> dict[str, Any]:
         """:return: A plain mapping (stored with the study, compared on a resume)."""
@@ -137,24 +126,19 @@ def trial_config(settings: TuneSettings, params: dict[str, Any]) -> RunConfig:
     """
     :param settings: The study's settings.
     :param params: The trial's values by ``--params`` key.
-    :return: The run config of a trial with these values (validated like ``marl train --params``).
+    :return: The run config of a trial with these values (resolved as ``marl train --params`` resolves them).
     """
-    overrides = nest_params(params)
-    conf = Path(settings.conf)
-    hyperparameters, _ = run_hyperparameters(settings.algo, settings.env, settings.prompt, conf, overrides)
-    return RunConfig(
-        algo=settings.algo,
-        env=settings.env,
+    return resolve_run_config(
+        settings.algo,
+        settings.env,
         prompt=settings.prompt,
         seed=settings.seed,
         n_timesteps=settings.n_timesteps,
+        conf=settings.conf,
+        params=params,
         eval_freq=settings.eval_freq,
         eval_episodes=settings.eval_episodes,
         save_freq=0,
-        device="cpu",
-        hyperparameters=hyperparameters,
-        conf=settings.conf,
-        params=overrides,
     )
 
 
@@ -166,7 +150,7 @@ def train_trial(trial: optuna.Trial, settings: TuneSettings, folder: Path) -> fl
     :raises optuna.TrialPruned: The pruner stopped it.
     """
     prompted = settings.prompt != PROMPT_NONE
-    config = trial_config(settings, suggest(trial, settings.algo, settings.single_agent, prompted))
+    config = trial_config(settings, suggest(trial, settings.algo, prompted))
     trial_root = folder / TRIALS_DIR / f"trial_{trial.number}"
     run_folder = create_run_folder(trial_root, config.algo, config.prompt, config.env)
     write_run_config(run_folder, config)
@@ -219,13 +203,13 @@ def best_entry(study: optuna.Study, settings: TuneSettings) -> dict[str, Any]:
     """
     :return: The best trial as a zoo config: ``{env: {n_timesteps, hyperparameters...}}``, every value resolved
         (the zoo config's, the trial's on top), so that ``marl train --conf best.yml`` trains that run. Its
-        ``n_timesteps`` is the zoo config's for the task (a full run), else the trials'.
+        ``n_timesteps`` is the budget the trials ran (pass ``-n`` for a longer run).
     """
     best = study.best_trial
-    hyperparameters, n_timesteps = run_hyperparameters(
-        settings.algo, settings.env, settings.prompt, Path(settings.conf), nest_params(best.params)
+    hyperparameters, _ = run_hyperparameters(
+        settings.algo, settings.env, settings.prompt, conf_file(settings.conf), nest_params(best.params)
     )
-    return {settings.env: {"n_timesteps": n_timesteps or settings.n_timesteps, **hyperparameters}}
+    return {settings.env: {"n_timesteps": settings.n_timesteps, **hyperparameters}}
 
 
 def write_best_entry(study: optuna.Study, settings: TuneSettings, folder: Path) -> Path:
@@ -235,7 +219,8 @@ def write_best_entry(study: optuna.Study, settings: TuneSettings, folder: Path) 
         f"# marl tune: the best of {finished_trials(study)} finished trials (trial {best.number}, mean evaluation "
         f"return {best.value:.3f})\n# of {settings.algo} prompt={settings.prompt} on {settings.env}, "
         f"{settings.n_timesteps} steps per trial, seed {settings.seed}, base {settings.conf}.\n"
-        f"#   marl train --algo {settings.algo} --env {settings.env} --prompt {settings.prompt} --conf <this file>\n"
+        f"#   marl train --algo {settings.algo} --env {settings.env} --prompt {settings.prompt} --conf <this file>"
+        f" [-n STEPS: n_timesteps below is the trials' budget]\n"
     )
     text = header + yaml.safe_dump(best_entry(study, settings), sort_keys=False, default_flow_style=False)
     path = folder / BEST_FILE
