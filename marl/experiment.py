@@ -302,6 +302,20 @@ def make_eval_callback(
     )
 
 
+class PromptedRatioPrinter(BaseCallback):
+    """
+    Run after each evaluation of a prompted run: prints the share of training steps the predictor drove
+    (``prompt/ratio`` of the last 100 training episodes), so that the screen shows whether prompting acts.
+    """
+
+    def _on_step(self) -> bool:
+        prompting = self.model.prompt_callback  # type: ignore[attr-defined]
+        ratio = None if prompting is None else prompting.prompted_ratio
+        shown = "no training episode yet" if ratio is None else f"{ratio:.1%} of training steps"
+        print(f"Prompted steps: {shown} (the last 100 training episodes)")
+        return True
+
+
 def _restore_evaluations(evaluation: EvalCallbackType, folder: Path) -> None:
     """Load a resumed run's ``evaluations.npz`` into the callback, which rewrites the whole file each time."""
     evaluations = read_evaluations(folder)
@@ -434,7 +448,8 @@ def run_training(
         save_freq = _calls(config.save_freq, model.n_envs)
         checkpoints = RunCheckpointCallback(folder, save_freq, verbose=verbose, resumed_rng=resumed_rng)
         callbacks.append(checkpoints)
-    evaluation = make_eval_callback(config, model, folder, verbose=min(verbose, 1))
+    printer = PromptedRatioPrinter() if verbose >= 1 and PROMPTS[config.prompt] is not None else None
+    evaluation = make_eval_callback(config, model, folder, verbose=min(verbose, 1), callback_after_eval=printer)
     if evaluation is not None:
         evaluation_state = None if training_state is None else training_state.get("callbacks", {}).get("evaluation")
         if evaluation_state is not None:

@@ -56,10 +56,11 @@ def run(argv: list[str]) -> int:
         return int(exit_.code or 0)
 
 
-def train(root: Path, algo: str = "qmix", prompt: str = "none", seed: int = 0) -> int:
+def train(root: Path, algo: str = "qmix", prompt: str = "none", seed: int = 0, verbose: int = 0) -> int:
     """A 200-step run evaluated and checkpointed every 100 steps."""
     argv = ["train", "--algo", algo, "--env", "spread-3", "--prompt", prompt, "--seed", str(seed), "-n", "200"]
-    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "-f", str(root), "--verbose", "0"]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "-f", str(root)]
+    argv += ["--verbose", str(verbose)]
     return run([*argv, "--params", *TINY, *TINY_PROMPT])
 
 
@@ -78,7 +79,7 @@ def runs(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("prompt", ["none", "tree", "pool"])
 @pytest.mark.parametrize("algo", ["qmix", "iql", "vdn"])
 def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
-    assert train(tmp_path, algo, prompt) == 0
+    assert train(tmp_path, algo, prompt, verbose=1) == 0
     folder = tmp_path / (algo if prompt == "none" else f"{algo}_{prompt}") / "spread-3_1"
     config = yaml.safe_load((folder / "config.yml").read_text())
     assert (config["algo"], config["env"], config["prompt"], config["seed"], config["n_timesteps"]) == (
@@ -113,7 +114,11 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     newest = ["rl_model_replay_buffer_200_steps.pkl", "rl_model_training_state_200_steps.pkl"]
     assert checkpoints == ["rl_model_100_steps.zip", "rl_model_200_steps.zip", *newest]
     assert (folder / "best_model.zip").is_file()
-    assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"marl: {algo.upper()}")
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith(f"marl: {algo.upper()}")
+    # At --verbose 1 each evaluation of a prompted run also says how much the predictor drove in training.
+    ratios = [line for line in lines if line.startswith("Prompted steps: ")]
+    assert len(ratios) == (0 if prompt == "none" else 2) and all("% of training steps" in line for line in ratios)
 
 
 DRQN_TINY = ["learning_starts:50", "batch_size:4", "buffer_size:2500", "policy_kwargs:{hidden_dim: 8}"]

@@ -86,6 +86,11 @@ def test_tune_is_seeded_resumes_its_study_and_writes_a_best_entry_marl_train_acc
     best = read_yaml(tmp_path / "a" / BEST_FILE)
     assert list(best) == ["spread-3"]
     assert best["spread-3"]["learning_rate"] == study.best_trial.params["learning_rate"]
+    assert best["spread-3"]["n_timesteps"] == 600  # the trials' budget, not the zoo config's full run
+    # The shipped zoo config is named by its place in the package, in best.yml and the trials' config.yml.
+    trial_config = read_run_config(tmp_path / "a" / study.best_trial.user_attrs["run_folder"])
+    assert trial_config.conf == "marl/zoo_configs/qmix.yml"
+    assert "base marl/zoo_configs/qmix.yml." in (tmp_path / "a" / BEST_FILE).read_text()
     # The entry is a zoo config: marl train trains the best trial's run with it.
     train = ["train", "--algo", "qmix", "--env", "spread-3", "--conf", str(tmp_path / "a" / BEST_FILE), "--seed", "0"]
     assert main([*train, "-n", "600", "--eval-freq", "300", "--eval-episodes", "2", "-f", str(tmp_path / "t")]) == 0

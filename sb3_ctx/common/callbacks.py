@@ -77,6 +77,11 @@ class MCT2Callback(BaseCallback):
     def storage(self) -> EpisodeStorage:
         return self.model.episode_storage  # type: ignore[attr-defined]
 
+    @property
+    def prompted_ratio(self) -> float | None:
+        """:return: ``prompt/ratio``, the share of training steps the predictor drove (last 100 episodes), if any."""
+        return float(np.mean(self._ratios)) if self._ratios else None
+
     def _init_callback(self) -> None:
         for name in ("prompter", "episode_storage"):
             if getattr(self.model, name, None) is None:
@@ -170,7 +175,7 @@ class MCT2Callback(BaseCallback):
         for prompted, name in ((True, "prompt/prompted_return"), (False, "prompt/unprompted_return")):
             if self._returns_by_prompting[prompted]:
                 self.logger.record(name, float(np.mean(self._returns_by_prompting[prompted])))
-        self.logger.record("prompt/ratio", float(np.mean(self._ratios)))
+        self.logger.record("prompt/ratio", self.prompted_ratio)
         if self._relays:
             self.logger.record("prompt/relay_step", float(np.mean(self._relays)))
         self.logger.record("prompt/tree_nodes", self.prompter.routes.n_nodes)
