@@ -36,6 +36,17 @@ def test_every_item_is_yielded_with_its_result():
     assert sorted(run_tasks(_square, range(5), jobs=2)) == [(x, x * x) for x in range(5)]
 
 
+def _announce(x: int) -> int:
+    print(f"start {x}", flush=True)
+    return x
+
+
+def test_a_call_starts_only_once_the_one_before_was_handled(capfd):
+    for item, _ in run_tasks(_announce, range(3), jobs=1):
+        print(f"done {item}", flush=True)
+    assert capfd.readouterr().out.split("\n")[:6] == ["start 0", "done 0", "start 1", "done 1", "start 2", "done 2"]
+
+
 def test_an_exception_of_a_call_is_raised_from_the_iterator():
     with pytest.raises(ValueError, match="three"):
         list(run_tasks(_fail_on_three, [1, 2, 3, 4], jobs=2))

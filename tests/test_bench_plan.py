@@ -287,6 +287,17 @@ def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):
     assert not results.exists()
 
 
+def test_dry_run_needs_no_results_folder_and_names_configs_from_any_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # outside the repository: the plan's paths do not depend on the current folder
+    assert main(["bench", "--profile", "smoke", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "7 to run" in out and "--run-folder RESULTS/raw/qmix/spread-3/seed0 " in out
+    assert "--conf marl/zoo_configs/qmix.yml" in out and "--conf zoo_configs/" not in out
+    assert main(["bench", "--profile", "smoke"]) == 1
+    assert "marl bench needs --results DIR" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_only_selects_runs_by_id():
     plan = expand(load_profile("smoke"))
     ids = [spec.run_id for spec in select_runs(plan, ["iql"])]
