@@ -193,6 +193,7 @@ def resolve_run_config(
     :return: The config that ``config.yml`` will hold; it names a shipped zoo config by its place in the
         package, never by this machine's path.
     """
+    algorithm_entry(algo)  # an unknown one is named before its zoo config is looked for
     path = conf_file(conf) if conf is not None else default_conf_path(algo)
     overrides = nest_params(params or {})
     prompt = prompt or PROMPT_NONE

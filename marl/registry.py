@@ -241,7 +241,7 @@ class SingleAgentEntry(AlgorithmEntry):
     def make(self, config: RunConfig) -> DRQN:
         backend, n_envs, kwargs = split_env_settings(config.env, config.hyperparameters)
         prompt = PROMPTS[config.prompt]
-        extra = {} if prompt is None else {"prompt": prompt}
+        extra: dict[str, Any] = {} if prompt is None else {"prompt": prompt}
         env = make_training_env(config.env, backend, n_envs)
         return self.model_class(config.prompt)(env, seed=config.seed, device=config.device, **extra, **kwargs)
 

@@ -130,7 +130,9 @@ class SeededEvalCallback(EvalCallback):
         return super()._on_step()
 
 
-def evaluate_single_agent(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> tuple[np.ndarray, ...]:
+def evaluate_single_agent(
+    model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """
     :return: Returns and lengths of ``n_episodes`` greedy episodes (SB3's ``evaluate_policy``) from ``seed``.
     """

@@ -309,6 +309,15 @@ def test_parse_params_reads_yaml_scalars_aliases_and_prompt_fields():
     assert isinstance(parse_params(["batch_size:8"])["batch_size"], int)
 
 
+def test_the_registry_names_every_algorithm_and_what_it_records():
+    assert list(ALGOS) == ["qmix", "iql", "vdn", "drqn"]
+    assert [entry.legacy_env_backend for entry in ALGOS.values()] == ["mpe2", "mpe2", "mpe2", None]
+    with pytest.raises(ValueError, match="unknown algorithm 'ppo'; valid: qmix, iql, vdn, drqn"):
+        resolve_run_config("ppo", "spread-3")
+    with pytest.raises(ValueError, match="unknown prompt 'forest'; valid: none, tree, pool"):
+        resolve_run_config("qmix", "spread-3", prompt="forest")
+
+
 def test_constructor_keywords_see_through_qmix_kwargs():
     names = set(_parameter_names("qmix"))
     assert {"learning_rate", "batch_size", "prompt_config", "mixing_embed_dim", "hypernet_hidden_dim"} <= names
