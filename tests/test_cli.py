@@ -348,6 +348,18 @@ def test_shipped_zoo_configs_resolve_for_every_task(algo):
         assert hyperparameters["learning_rate"] == 5e-4 and hyperparameters["batch_size"] == 32
 
 
+def test_run_folder_trains_into_exactly_that_folder_once(tmp_path, capsys):
+    folder = tmp_path / "runs" / "mine"
+    argv = ["train", "--algo", "iql", "--env", "spread-3", "--seed", "0", "-n", "100", "--eval-freq", "0"]
+    argv += ["--save-freq", "0", "--verbose", "0", "--run-folder", str(folder), "--params", *TINY]
+    assert run(argv) == 0
+    assert read_run_config(folder).algo == "iql" and (folder / "model.zip").is_file()
+    assert run(argv) == 1
+    assert f"{folder} holds a run already; continue it with marl train --resume" in capsys.readouterr().err
+    assert run([*argv, "-f", str(tmp_path)]) == 1
+    assert "--run-folder names the run's folder itself; drop -f" in capsys.readouterr().err
+
+
 def test_a_seed_is_drawn_and_recorded_when_not_given():
     config = resolve_run_config("iql", "tag-3")
     assert isinstance(config.seed, int) and 0 <= config.seed < 2**31

@@ -120,7 +120,7 @@ def bench_command(args: argparse.Namespace) -> int:
         for spec, state in states:
             note = f" from step {state.steps}" if state.action == RESUME else ""
             if state.stale is not None:
-                note = f" (removes {state.stale}, which has no checkpoint)"
+                note = f" (clears {state.stale}, which has no checkpoint)"
             print(f"  {state.action:8s} {spec.run_id}{note}")
             if state.action == NEW:
                 flush = " --flush-denormals" if args.runs_flush_denormals else ""
