@@ -13,18 +13,12 @@ import pytest
 import torch as th
 import yaml
 
-from marl import IQL, QMIX, VDN, MultiAgentAlgorithm, evaluate
+from marl import QMIX, VDN, MultiAgentAlgorithm, evaluate
 from marl.callbacks import EVAL_SEED_OFFSET
-from marl.cli import (
-    ALGOS,
-    build_parser,
-    constructor_keywords,
-    default_conf_path,
-    main,
-    parse_params,
-    resolve_run_config,
-)
+from marl.cli import main
+from marl.experiment import parse_params, resolve_run_config
 from marl.plotting import RunCurve, aggregate
+from marl.registry import ALGOS
 from marl.run_folder import (
     AppendingCSVOutputFormat,
     Evaluations,
@@ -36,7 +30,7 @@ from marl.run_folder import (
     truncate_progress,
     write_run_config,
 )
-from sb3_ctx.common.zoo_config import read_yaml, resolve_hyperparameters
+from marl.zoo_config import default_conf_path, read_yaml, resolve_hyperparameters
 from sb3_ctx.drqn import DRQN, PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig
 
@@ -62,10 +56,11 @@ def run(argv: list[str]) -> int:
         return int(exit_.code or 0)
 
 
-def train(root: Path, algo: str = "qmix", prompt: str = "none", seed: int = 0) -> int:
+def train(root: Path, algo: str = "qmix", prompt: str = "none", seed: int = 0, verbose: int = 0) -> int:
     """A 200-step run evaluated and checkpointed every 100 steps."""
     argv = ["train", "--algo", algo, "--env", "spread-3", "--prompt", prompt, "--seed", str(seed), "-n", "200"]
-    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "-f", str(root), "--verbose", "0"]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "-f", str(root)]
+    argv += ["--verbose", str(verbose)]
     return run([*argv, "--params", *TINY, *TINY_PROMPT])
 
 
@@ -84,7 +79,7 @@ def runs(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("prompt", ["none", "tree", "pool"])
 @pytest.mark.parametrize("algo", ["qmix", "iql", "vdn"])
 def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
-    assert train(tmp_path, algo, prompt) == 0
+    assert train(tmp_path, algo, prompt, verbose=1) == 0
     folder = tmp_path / (algo if prompt == "none" else f"{algo}_{prompt}") / "spread-3_1"
     config = yaml.safe_load((folder / "config.yml").read_text())
     assert (config["algo"], config["env"], config["prompt"], config["seed"], config["n_timesteps"]) == (
@@ -95,7 +90,7 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
         200,
     )
     assert config["hyperparameters"]["batch_size"] == 4 and config["hyperparameters"]["hidden_dim"] == 8
-    assert config["conf"] == f"sb3_ctx/zoo_configs/{algo}.yml"  # the shipped config, by its place in the package
+    assert config["conf"] == f"marl/zoo_configs/{algo}.yml"  # the shipped config, by its place in the package
     # The prompt config is recorded (in full) only for prompted runs; for plain ones it is not used.
     assert ("prompt_config" in config["hyperparameters"]) == (prompt != "none")
     if prompt != "none":
@@ -112,13 +107,18 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     assert evaluations.timesteps.tolist() == [100, 200]
     assert evaluations.results.shape == (2, 2) and np.all(evaluations.ep_lengths == 25)
 
-    model = ALGOS[algo].load(folder / "model.zip")
+    model = MultiAgentAlgorithm.load(folder / "model.zip")
+    assert type(model).__name__ == algo.upper()
     assert model.num_timesteps == 200 and model.prompt == (None if prompt == "none" else prompt)
     checkpoints = sorted(path.name for path in (folder / "checkpoints").iterdir())
     newest = ["rl_model_replay_buffer_200_steps.pkl", "rl_model_training_state_200_steps.pkl"]
     assert checkpoints == ["rl_model_100_steps.zip", "rl_model_200_steps.zip", *newest]
     assert (folder / "best_model.zip").is_file()
-    assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"marl: {algo.upper()}")
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith(f"marl: {algo.upper()}")
+    # At --verbose 1 each evaluation of a prompted run also says how much the predictor drove in training.
+    ratios = [line for line in lines if line.startswith("Prompted steps: ")]
+    assert len(ratios) == (0 if prompt == "none" else 2) and all("% of training steps" in line for line in ratios)
 
 
 DRQN_TINY = ["learning_starts:50", "batch_size:4", "buffer_size:2500", "policy_kwargs:{hidden_dim: 8}"]
@@ -309,16 +309,25 @@ def test_parse_params_reads_yaml_scalars_aliases_and_prompt_fields():
     assert isinstance(parse_params(["batch_size:8"])["batch_size"], int)
 
 
+def test_the_registry_names_every_algorithm_and_what_it_records():
+    assert list(ALGOS) == ["qmix", "iql", "vdn", "drqn"]
+    assert [entry.legacy_env_backend for entry in ALGOS.values()] == ["mpe2", "mpe2", "mpe2", None]
+    with pytest.raises(ValueError, match="unknown algorithm 'ppo'; valid: qmix, iql, vdn, drqn"):
+        resolve_run_config("ppo", "spread-3")
+    with pytest.raises(ValueError, match="unknown prompt 'forest'; valid: none, tree, pool"):
+        resolve_run_config("qmix", "spread-3", prompt="forest")
+
+
 def test_constructor_keywords_see_through_qmix_kwargs():
-    names = set(_parameter_names(QMIX))
+    names = set(_parameter_names("qmix"))
     assert {"learning_rate", "batch_size", "prompt_config", "mixing_embed_dim", "hypernet_hidden_dim"} <= names
-    assert "mixing_embed_dim" not in _parameter_names(IQL)
+    assert "mixing_embed_dim" not in _parameter_names("iql")
 
 
-def _parameter_names(algorithm: type[MultiAgentAlgorithm]) -> list[str]:
+def _parameter_names(algo: str) -> list[str]:
     import inspect
 
-    return list(inspect.signature(constructor_keywords(algorithm)).parameters)
+    return list(inspect.signature(ALGOS[algo].keywords()).parameters)
 
 
 @pytest.mark.parametrize("algo", ["qmix", "iql", "vdn"])
@@ -326,7 +335,7 @@ def test_shipped_zoo_configs_resolve_for_every_task(algo):
     data = read_yaml(default_conf_path(algo))
     assert set(ZOO_TASKS) <= set(data)
     for task in ZOO_TASKS:
-        hyperparameters, n_timesteps = resolve_hyperparameters(data, task, constructor_keywords(ALGOS[algo]))
+        hyperparameters, n_timesteps = resolve_hyperparameters(data, task, ALGOS[algo].keywords())
         prompt_config = PromptConfig.from_dict(hyperparameters["prompt_config"])
         assert n_timesteps >= 100_000 and prompt_config.switch_threshold == 0.1
         assert (prompt_config.sample_width, prompt_config.prune_width, prompt_config.predictor_train_interval) == (
@@ -339,9 +348,20 @@ def test_shipped_zoo_configs_resolve_for_every_task(algo):
         assert hyperparameters["learning_rate"] == 5e-4 and hyperparameters["batch_size"] == 32
 
 
+def test_run_folder_trains_into_exactly_that_folder_once(tmp_path, capsys):
+    folder = tmp_path / "runs" / "mine"
+    argv = ["train", "--algo", "iql", "--env", "spread-3", "--seed", "0", "-n", "100", "--eval-freq", "0"]
+    argv += ["--save-freq", "0", "--verbose", "0", "--run-folder", str(folder), "--params", *TINY]
+    assert run(argv) == 0
+    assert read_run_config(folder).algo == "iql" and (folder / "model.zip").is_file()
+    assert run(argv) == 1
+    assert f"{folder} holds a run already; continue it with marl train --resume" in capsys.readouterr().err
+    assert run([*argv, "-f", str(tmp_path)]) == 1
+    assert "--run-folder names the run's folder itself; drop -f" in capsys.readouterr().err
+
+
 def test_a_seed_is_drawn_and_recorded_when_not_given():
-    args = build_parser().parse_args(["train", "--algo", "iql", "--env", "tag-3"])
-    config = resolve_run_config(args)
+    config = resolve_run_config("iql", "tag-3")
     assert isinstance(config.seed, int) and 0 <= config.seed < 2**31
     assert config.n_timesteps == 300_000 and config.prompt == "none" and config.eval_freq == 5000
 

@@ -8,12 +8,14 @@ import numpy as np
 import optuna
 import pytest
 
-from marl.cli import ALGOS, default_conf_path, main, make_model, nest_params
+from marl.cli import main
+from marl.experiment import make_model, nest_params
+from marl.registry import MULTI_AGENT_ALGOS
 from marl.run_folder import read_evaluations, read_run_config
 from marl.tuning.cli import split_trials
 from marl.tuning.spaces import suggest
 from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
-from sb3_ctx.common.zoo_config import read_yaml
+from marl.zoo_config import default_conf_path, read_yaml
 
 TUNE = ["tune", "--algo", "qmix", "--env", "spread-3", "-n", "600", "--eval-freq", "300", "--eval-episodes", "2"]
 
@@ -31,7 +33,7 @@ def test_split_trials_spreads_the_remaining_trials_over_at_most_jobs_workers():
 
 
 @pytest.mark.parametrize(
-    ("algo", "env", "prompt"), [*((a, "spread-3", "tree") for a in ALGOS), ("drqn", "spread-1", "pool")]
+    ("algo", "env", "prompt"), [*((a, "spread-3", "tree") for a in MULTI_AGENT_ALGOS), ("drqn", "spread-1", "pool")]
 )
 def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
     from marl.tuning.study import trial_config
@@ -40,7 +42,7 @@ def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(20):
         trial = study.ask()
-        params = suggest(trial, algo, settings.single_agent, prompted=True)
+        params = suggest(trial, algo, prompted=True)
         config = trial_config(settings, params)  # validated as marl train --params would
         assert config.hyperparameters["learning_rate"] == params["learning_rate"]
         assert config.hyperparameters["prompt_config"]["switch_threshold"] == params["prompt_config.switch_threshold"]
@@ -84,6 +86,11 @@ def test_tune_is_seeded_resumes_its_study_and_writes_a_best_entry_marl_train_acc
     best = read_yaml(tmp_path / "a" / BEST_FILE)
     assert list(best) == ["spread-3"]
     assert best["spread-3"]["learning_rate"] == study.best_trial.params["learning_rate"]
+    assert best["spread-3"]["n_timesteps"] == 600  # the trials' budget, not the zoo config's full run
+    # The shipped zoo config is named by its place in the package, in best.yml and the trials' config.yml.
+    trial_config = read_run_config(tmp_path / "a" / study.best_trial.user_attrs["run_folder"])
+    assert trial_config.conf == "marl/zoo_configs/qmix.yml"
+    assert "base marl/zoo_configs/qmix.yml." in (tmp_path / "a" / BEST_FILE).read_text()
     # The entry is a zoo config: marl train trains the best trial's run with it.
     train = ["train", "--algo", "qmix", "--env", "spread-3", "--conf", str(tmp_path / "a" / BEST_FILE), "--seed", "0"]
     assert main([*train, "-n", "600", "--eval-freq", "300", "--eval-episodes", "2", "-f", str(tmp_path / "t")]) == 0
