@@ -304,7 +304,8 @@ def record_episode(model: MultiAgentAlgorithm, task_id: str, seed: int | None) -
         frames = [env.render()]
         state, done = None, False
         while not done:
-            actions, state = model.predict(obs, state=state, deterministic=True)
+            masks = env.avail_actions() if env.has_action_masks else None
+            actions, state = model.predict(obs, state=state, deterministic=True, action_masks=masks)
             obs, _, _, terminated, truncated, _ = env.step(actions)
             frames.append(env.render())
             done = terminated or truncated

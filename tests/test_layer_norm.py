@@ -8,9 +8,10 @@ import torch as th
 from torch import nn
 
 from marl.algorithms import QMIX, VDN
-from marl.cli import default_conf_path, parse_params, run_hyperparameters
 from marl.controller import MultiAgentController
+from marl.experiment import parse_params, run_hyperparameters
 from marl.modules import QMixer
+from marl.zoo_config import default_conf_path
 from sb3_ctx.common.networks import RecurrentQNetwork
 from sb3_ctx.drqn import DRQN
 from tests.test_drqn import CountingEnv

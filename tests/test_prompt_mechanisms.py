@@ -8,10 +8,11 @@ import torch as th
 
 from marl import QMIX
 from marl.callbacks import MultiAgentEvalCallback
-from marl.cli import default_conf_path, parse_params, run_hyperparameters
 from marl.controller import MultiAgentController
+from marl.experiment import parse_params, run_hyperparameters
 from marl.learners import QLearner, margin_loss, n_step_targets, standardised_returns, td_targets
 from marl.modules import VDNMixer
+from marl.zoo_config import default_conf_path
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
 from sb3_ctx.drqn import PromptedDRQN
 from sb3_ctx.prompting.config import PromptConfig

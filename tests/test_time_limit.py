@@ -7,10 +7,11 @@ import pytest
 import torch as th
 
 from marl.algorithms import QMIX
-from marl.cli import default_conf_path, parse_params, run_hyperparameters
 from marl.controller import MultiAgentController
+from marl.experiment import parse_params, run_hyperparameters
 from marl.learners import QLearner, episode_ends
 from marl.modules import VDNMixer
+from marl.zoo_config import default_conf_path
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage
 from sb3_ctx.drqn import DRQN
 from sb3_ctx.prompting.trajectory import Trajectory

@@ -117,7 +117,7 @@ class ReferenceHeuristic(ScriptedPolicy):
 
     def __init__(self, task_id: str) -> None:
         super().__init__(task_id)
-        _, n = parse_task_id(task_id)
+        n = parse_task_id(task_id).params["n"]
         n_landmarks = len(self.blocks["landmarks"])
         self.colors = SHIPPED_REFERENCE_COLORS if n == 2 else np.array(landmark_colors(n_landmarks))
         # Agent i's speaker is i - 1; its place among agent i's "others" (the agents but i, in order).
@@ -163,7 +163,7 @@ def make_heuristic(task_id: str) -> ScriptedPolicy:
     :return: Its family's heuristic policy.
     :raises ValueError: A family without one, naming those with one.
     """
-    family, _ = parse_task_id(task_id)
+    family = parse_task_id(task_id).family
     if family.name not in HEURISTICS:
         raise ValueError(f"no heuristic policy for {family.name}-N; families with one: {', '.join(HEURISTICS)}")
     return HEURISTICS[family.name](task_id)
