@@ -15,8 +15,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").rglob("*.md"), *(ROOT / "results").glob("*/*.md")])
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", re.MULTILINE | re.DOTALL)
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
-# Pages written on other branches at the same time as this test; they exist once those branches are merged.
-WRITTEN_ELSEWHERE = {"docs/tasks.md"}
 
 
 def snippets() -> list[tuple[str, int, str]]:
@@ -54,7 +52,7 @@ def test_there_are_snippets_on_the_readme_and_the_python_page():
     assert {"README.md", "docs/python-api.md"} <= pages
 
 
-def broken_links(page: Path, root: Path = ROOT) -> list[str]:
+def broken_links(page: Path) -> list[str]:
     """:return: The relative links of ``page`` (outside code blocks) to a missing file or heading, with why."""
     broken = []
     for target in LINK.findall(FENCE.sub("", page.read_text())):
@@ -63,8 +61,7 @@ def broken_links(page: Path, root: Path = ROOT) -> list[str]:
         path, _, anchor = target.partition("#")
         file = (page.parent / path).resolve() if path else page
         if not file.is_file():
-            if not file.is_relative_to(root) or str(file.relative_to(root)) not in WRITTEN_ELSEWHERE:
-                broken.append(f"{target} (no such file)")
+            broken.append(f"{target} (no such file)")
         elif anchor and file.suffix == ".md" and anchor not in anchors(file):
             broken.append(f"{target} (no such heading)")
     return broken
@@ -81,4 +78,4 @@ def test_the_link_check_finds_a_missing_file_and_a_missing_heading(tmp_path):
         "# A title: `b`\n\n[ok](page.md#a-title-b) [top](#a-title-b) [web](https://example.org/x.md)\n"
         "[gone](missing.md) [bad](page.md#nothing)\n```\n[in code](missing.md)\n```\n"
     )
-    assert broken_links(page, tmp_path) == ["missing.md (no such file)", "page.md#nothing (no such heading)"]
+    assert broken_links(page) == ["missing.md (no such file)", "page.md#nothing (no such heading)"]
