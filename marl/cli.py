@@ -46,6 +46,7 @@ from marl.experiment import (
     start_run,
 )
 from marl.plotting import X_AXES, expand_run_paths, group_curves, load_run_curve, plot_learning_curves, split_notes
+from marl.reference_eval import REFERENCE_POLICIES, check_eval_form, evaluate_reference
 from marl.registry import ALGOS, PROMPT_NONE, PROMPTS
 from marl.run_folder import CONFIG_FILE, read_run_config
 from marl.tuning.cli import add_tune_parser
@@ -159,9 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="0: summary only, 1: evaluations (default), 2: logger tables",
     )
 
-    evaluate_ = commands.add_parser("eval", parents=[runtime], help="evaluate a run's greedy policy")
+    evaluate_ = commands.add_parser("eval", parents=[runtime], help="evaluate a run's greedy or a reference policy")
     evaluate_.set_defaults(handler=eval_command)
-    evaluate_.add_argument("folder", help="run folder")
+    evaluate_.add_argument("folder", nargs="?", help="run folder (absent with --policy)")
+    evaluate_.add_argument("--policy", choices=REFERENCE_POLICIES, help="evaluate a reference policy on --env instead")
+    evaluate_.add_argument("--env", help="the task of --policy, e.g. spread-10")
     evaluate_.add_argument("--episodes", type=_int_at_least(1), default=100, help="episodes (default: 100)")
     evaluate_.add_argument(
         "--seed", type=_int_at_least(0), help=f"seed of the eval envs (default: the run's seed + {EVAL_SEED_OFFSET})"
@@ -249,8 +252,10 @@ def eval_command(args: argparse.Namespace) -> int:
     :param args: The parsed ``marl eval`` arguments.
     :return: The exit status.
     """
-    if args.render is not None and Path(args.render).suffix.lower() != ".gif":
-        raise ValueError(f"--render writes a GIF; give a file name ending in .gif, got {args.render!r}")
+    check_eval_form(args.folder, args.policy, args.env, args.render)
+    if args.policy is not None:
+        print(evaluate_reference(args.policy, args.env, args.episodes, args.seed))
+        return 0
     folder = Path(args.folder)
     config = read_run_config(folder)
     path = model_path(folder, args.model)
@@ -259,8 +264,7 @@ def eval_command(args: argparse.Namespace) -> int:
     returns, lengths = evaluate_run(model, config, args.episodes, seed, controller=args.controller)
     print(
         f"{config.label} on {config.env}, {path} ({model.num_timesteps} steps), {args.controller} controller: "
-        f"return {returns.mean():.2f} ± "
-        f"{returns.std():.2f} over {len(returns)} episodes (length {lengths.mean():.1f})"
+        f"return {returns.mean():.2f} ± {returns.std():.2f} over {len(returns)} episodes (length {lengths.mean():.1f})"
     )
     if args.render is not None:
         frames = record_run_episode(model, config, seed)

@@ -18,6 +18,7 @@ from marl.callbacks import EVAL_SEED_OFFSET
 from marl.cli import main
 from marl.experiment import parse_params, resolve_run_config
 from marl.plotting import RunCurve, aggregate
+from marl.reference_eval import heuristic_returns, random_returns
 from marl.registry import ALGOS
 from marl.run_folder import (
     AppendingCSVOutputFormat,
@@ -253,6 +254,21 @@ def test_eval_prints_the_return_and_writes_a_gif(runs, tmp_path, capsys):
     assert frames.ndim == 4 and frames.shape[0] > 1 and frames.shape[-1] == 3
 
 
+@pytest.mark.parametrize(("policy", "reference"), [("heuristic", heuristic_returns), ("random", random_returns)])
+def test_eval_a_reference_policy_prints_its_return_on_the_reports_episodes(capsys, policy, reference):
+    assert run(["eval", "--policy", policy, "--env", "spread-3", "--episodes", "4", "--seed", "7"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{policy} policy on spread-3: return ") and "over 4 episodes (seeds 7..10)" in out
+    mean, std = (float(x) for x in out.split("return ")[1].split(" over")[0].split(" ± "))
+    expected = reference("spread-3", 4, 7)
+    assert (mean, std) == (pytest.approx(expected.mean(), abs=0.005), pytest.approx(expected.std(), abs=0.005))
+
+
+def test_eval_heuristic_defaults_to_the_seeds_the_reports_use(capsys):
+    assert run(["eval", "--policy", "heuristic", "--env", "spread-3", "--episodes", "2"]) == 0
+    assert f"(seeds {EVAL_SEED_OFFSET}..{EVAL_SEED_OFFSET + 1})" in capsys.readouterr().out
+
+
 def test_eval_collaborative_controller(runs, capsys):
     folder = runs / "qmix_tree" / "spread-3_1"
     assert run(["eval", str(folder), "--episodes", "3", "--controller", "collaborative"]) == 0
@@ -447,6 +463,12 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         (["eval", "{config_only}", "--render", "out.mp4"], 1, ".gif"),
         (["eval", "{config_only}", "--episodes", "0"], 2, ">= 1"),
         (["eval", "{drqn_run}", "--controller", "collaborative"], 1, "multi-agent algorithms, not drqn"),
+        (["eval", "{config_only}", "--policy", "random", "--env", "spread-3"], 1, "drop the run folder"),
+        (["eval", "--policy", "heuristic"], 1, "needs --env TASK"),
+        (["eval", "--policy", "heuristic", "--env", "lbf-5x5-2p-1f"], 1, "families with one: spread, tag, reference"),
+        (["eval", "--policy", "best", "--env", "spread-3"], 2, "'heuristic', 'random'"),
+        (["eval"], 1, "a run folder (the run's task) or --policy {heuristic|random} --env TASK"),
+        (["eval", "{config_only}", "--env", "spread-3"], 1, "or --policy {heuristic|random}"),
         (["plot", "{missing}"], 1, "no run folder"),
         (["plot", "{empty}"], 1, "config.yml"),
         (["plot", "{config_only}"], 1, "no evaluations"),
