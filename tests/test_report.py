@@ -10,11 +10,14 @@ import numpy as np
 import pytest
 
 from marl.bench.aggregate import (
+    HEURISTIC_FILE,
     RANDOM_FILE,
     SeedCurve,
     first_step_reaching,
+    heuristic_baselines,
     mean_std,
     random_baselines,
+    share_of_range,
     speedup,
     threshold_return,
     values_at,
@@ -76,6 +79,27 @@ def test_random_policy_is_cached(tmp_path):
     assert random_baselines(tmp_path, ["spread-3"], 100)["spread-3"]["mean"] == 123.0
 
 
+def test_the_heuristic_is_measured_on_the_random_episodes_and_cached_for_tasks_that_have_one(tmp_path):
+    random = random_baselines(tmp_path, ["spread-3"], 20)["spread-3"]
+    heuristic = heuristic_baselines(tmp_path, ["spread-3", "lbf-5x5-2p-1f", "smax-3m"], 20)
+    assert list(heuristic) == ["spread-3"]  # LBF and SMAX have no heuristic: no reference line, no share
+    assert heuristic["spread-3"]["seed"] == random["seed"] and heuristic["spread-3"]["episodes"] == 20
+    assert heuristic["spread-3"]["mean"] > random["mean"] + 20
+    cached = json.loads((tmp_path / HEURISTIC_FILE).read_text())
+    assert list(cached) == ["spread-3"]
+    cached["spread-3"]["mean"] = 7.0
+    (tmp_path / HEURISTIC_FILE).write_text(json.dumps(cached))
+    assert heuristic_baselines(tmp_path, ["spread-3"], 20)["spread-3"]["mean"] == 7.0
+    assert heuristic_baselines(tmp_path / "none", ["lbf-5x5-2p-1f"], 20) == {}
+    assert not (tmp_path / "none").exists()
+
+
+def test_share_of_the_way_from_random_to_the_heuristic():
+    assert share_of_range(-50.0, -80.0, -20.0) == pytest.approx(0.5)
+    assert share_of_range(-90.0, -80.0, -20.0) == pytest.approx(-1 / 6)  # below random
+    assert share_of_range(-50.0, -20.0, -80.0) is None  # a heuristic no better than random gives no scale
+
+
 # ---- a committed results set ---------------------------------------------------------------------------------
 
 COMMITTED = Path(__file__).resolve().parent.parent / "results" / "scaling-50"
@@ -92,4 +116,5 @@ def test_a_committed_report_regenerates_identically_but_for_its_generated_by_lin
         and written.splitlines()[:2] == committed.splitlines()[:2]
     )
     assert json.loads((results / REPORT_FILE).read_text()) == json.loads((COMMITTED / REPORT_FILE).read_text())
+    assert "| spread-50 | QMIX | -9927.09 | -6482.44 |" in written  # the heuristic's row, shares of its range
     assert sorted(p.name for p in results.glob("*.png")) == sorted(p.name for p in COMMITTED.glob("*.png"))

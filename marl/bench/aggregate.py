@@ -1,13 +1,13 @@
 """
 What the report reads and computes from a results folder: each run's evaluations, progress log and process
-times, the uniform-random policy's return per task, and the seed statistics (mean ± std curves, values at fixed
-steps, steps to threshold).
+times, the uniform-random and heuristic policies' returns per task, and the seed statistics (mean ± std curves,
+values at fixed steps, steps to threshold).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,11 +19,12 @@ from marl.bench.records import read_run_rows
 from marl.bench.run_state import find_run_folder, is_complete
 from marl.callbacks import EVAL_SEED_OFFSET
 from marl.plotting import RunCurve, aggregate
+from marl.reference_eval import has_heuristic, heuristic_returns, random_returns
 from marl.run_folder import PROMPT_NONE, TIMESTEPS_COLUMN, read_evaluations, read_progress, read_run_config
 from sb3_ctx.common.files import write_atomically
-from sb3_ctx.envs.demo import random_task_returns
 
 RANDOM_FILE = "random_policy.json"
+HEURISTIC_FILE = "heuristic_policy.json"
 #: What ``benchmarks/collaborative.py`` writes into a results folder: the collaborative controller's returns.
 COLLABORATIVE_FILE = "collaborative.json"
 THRESHOLD_FRACTION = 0.9  # 90 % of the way from random to the plain learner's final return
@@ -127,12 +128,7 @@ def load_runs(results: Path, plan: Plan, partial: bool = False) -> dict[str, Run
     return runs
 
 
-# ---- the random policy -----------------------------------------------------------------------------------
-
-
-def random_policy_returns(task_id: str, episodes: int, seed: int = EVAL_SEED_OFFSET) -> np.ndarray:
-    """Team returns of a uniformly random joint policy, ``[episodes]`` (seeded ``seed, seed + 1, ...``)."""
-    return random_task_returns(task_id, episodes, seed)
+# ---- the reference policies ------------------------------------------------------------------------------
 
 
 def random_baselines(results: Path, tasks: Sequence[str], episodes: int) -> dict[str, dict[str, float]]:
@@ -144,12 +140,39 @@ def random_baselines(results: Path, tasks: Sequence[str], episodes: int) -> dict
     :param episodes: Episodes per task (a cached entry with another count is measured again).
     :return: Task to ``{"mean", "std", "episodes", "seed"}``.
     """
-    path = results / RANDOM_FILE
+    return cached_returns(results / RANDOM_FILE, tasks, episodes, random_returns)
+
+
+def heuristic_baselines(results: Path, tasks: Sequence[str], episodes: int) -> dict[str, dict[str, float]]:
+    """
+    The heuristic policy's return per task whose family has one, on the random policy's episodes, measured once
+    and cached in ``<results>/heuristic_policy.json``.
+
+    :param results: The results folder.
+    :param tasks: Tasks (those without a heuristic are left out).
+    :param episodes: Episodes per task.
+    :return: Task to ``{"mean", "std", "episodes", "seed"}``, for the tasks with a heuristic.
+    """
+    return cached_returns(results / HEURISTIC_FILE, [t for t in tasks if has_heuristic(t)], episodes, heuristic_returns)
+
+
+def cached_returns(
+    path: Path, tasks: Sequence[str], episodes: int, play: Callable[[str, int, int], np.ndarray]
+) -> dict[str, dict[str, float]]:
+    """
+    A policy's mean ± std return per task, each played once (seeds ``EVAL_SEED_OFFSET, ...``) and cached.
+
+    :param path: The JSON cache.
+    :param tasks: Tasks.
+    :param episodes: Episodes per task (a cached entry with another count is measured again).
+    :param play: ``play(task, episodes, seed)``: the team return of each episode.
+    :return: Task to ``{"mean", "std", "episodes", "seed"}``.
+    """
     cache = json.loads(path.read_text()) if path.is_file() else {}
     changed = False
     for task in tasks:
         if cache.get(task, {}).get("episodes") != episodes:
-            returns = random_policy_returns(task, episodes)
+            returns = play(task, episodes, EVAL_SEED_OFFSET)
             cache[task] = {"mean": returns.mean(), "std": returns.std(), "episodes": episodes}
             cache[task]["seed"] = EVAL_SEED_OFFSET
             changed = True
@@ -157,6 +180,15 @@ def random_baselines(results: Path, tasks: Sequence[str], episodes: int) -> dict
         text = json.dumps(cache, indent=1) + "\n"
         write_atomically(path, lambda handle: handle.write(text.encode()))
     return {task: cache[task] for task in tasks}
+
+
+def share_of_range(value: float, random_return: float, heuristic_return: float) -> float | None:
+    """
+    :return: How far ``value`` is from the random policy's return to the heuristic's (0: random, 1: the
+        heuristic), ``None`` where the heuristic is not above random.
+    """
+    span = heuristic_return - random_return
+    return None if span <= 0 else (value - random_return) / span
 
 
 # ---- aggregation ---------------------------------------------------------------------------------------------

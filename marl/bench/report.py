@@ -10,6 +10,9 @@ What it measures (the rules that keep it honest):
 - **steps-to-threshold**: the first evaluation step at which the seed-mean return reaches 90 % of the way from
   the uniform-random policy's return (measured here, cached in ``random_policy.json``) to the plain learner's
   final return, and the speed-up plain / prompted;
+- where a task's family has a hand-written **heuristic** (``marl eval --policy heuristic``), its return on the
+  random policy's episodes (``heuristic_policy.json``) as an upper reference line, and each method's final
+  return as a share of the way from random to it;
 - the **training-episode return** (``rollout/ep_rew_mean``: ε-greedy, predictor-driven steps included) in its
   own, labelled figure and table, never in place of the evaluation;
 - wall-clock per 1k steps (``runs.csv``) and the prompting overhead ratio; the prompted-step ratio over
@@ -29,6 +32,7 @@ import numpy as np
 
 from marl.bench.aggregate import (
     COLLABORATIVE_FILE,
+    HEURISTIC_FILE,
     PROMPT_ORDER,
     PROMPT_RATIO,
     RANDOM_FILE,
@@ -36,6 +40,7 @@ from marl.bench.aggregate import (
     TRAIN_RETURN,
     RunData,
     SeedCurve,
+    heuristic_baselines,
     load_runs,
     mean_std,
     random_baselines,
@@ -53,6 +58,7 @@ from marl.bench.report_tables import (
     diagnostics_table,
     findings,
     format_steps,
+    reference_table,
     return_table,
     threshold_rows,
     threshold_table,
@@ -80,6 +86,7 @@ class Report:
         self.partial = partial
         self.runs = load_runs(results, self.plan, partial)
         self.random = random_baselines(results, self.profile.all_tasks, self.profile.random_episodes)
+        self.heuristic = heuristic_baselines(results, self.profile.all_tasks, self.profile.random_episodes)
         summary_path = results / SUMMARY_FILE
         self.summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
         collaborative_path = results / COLLABORATIVE_FILE
@@ -197,7 +204,8 @@ class Report:
         diag_md, diag_rows = diagnostics_table(self)
         ablations = {a.name: ablation_section(self, a.name) for a in self.profile.ablations}
         collaborative_md, collaborative_rows = collaborative_table(self)
-        text = self._markdown(out, figures, drawn, thresholds, wall_md, diag_md, diag_rows, ablations)
+        reference_md, reference_rows = reference_table(self)
+        text = self._markdown(out, figures, drawn, thresholds, wall_md, diag_md, diag_rows, ablations, reference_md)
         if collaborative_rows:
             text += "\n" + self._collaborative_markdown(figures, collaborative_md)
         if scaling is not None:
@@ -209,6 +217,7 @@ class Report:
             "runs_used": len(self.runs),
             "partial": self.partial,
             "random_policy": self.random,
+            **({"heuristic_policy": self.heuristic, "heuristic_share": reference_rows} if self.heuristic else {}),
             "methods": {
                 method_key(task, algo, prompt): self._method_summary(task, algo, prompt)
                 for task, algo, prompt in self.methods
@@ -277,6 +286,7 @@ class Report:
         diag_md: str,
         diag_rows: list[dict[str, Any]],
         ablations: dict[str, tuple[str, list[dict[str, Any]]]],
+        reference_md: str,
     ) -> str:
         profile = self.profile
         complete = sum(run.complete for run in self.runs.values())
@@ -313,14 +323,24 @@ class Report:
             self._single_agent_note(),
             "Mean ± std over seeds. The random policy's return is measured here "
             f"({profile.random_episodes} uniform-random episodes per task, `{RANDOM_FILE}`).\n",
-            "## Greedy evaluation return\n",
-            image("eval", "greedy evaluation return, mean ± std over seeds"),
         ]
+        if self.heuristic:
+            parts.append(
+                f"Where a task's family has one, the heuristic policy (a hand-written upper reference, `marl eval "
+                f"--policy heuristic`) plays the same episodes (`{HEURISTIC_FILE}`); it is drawn as a dashed line.\n"
+            )
+        parts += ["## Greedy evaluation return\n", image("eval", "greedy evaluation return, mean ± std over seeds")]
         for number, algo in enumerate(profile.all_algos, start=1):
             parts.append(
                 f"**Table {number}: {algo.upper()}**, evaluation return at fixed steps (best per row in bold)\n"
             )
             parts.append(return_table(self, algo) + "\n")
+        if reference_md:
+            parts.append(
+                f"**Table {len(profile.all_algos) + 1}: from random to the heuristic**, final evaluation return, "
+                "in brackets how far it is from the random policy's return (0 %) to the heuristic's (100 %)\n"
+            )
+            parts.append(reference_md + "\n")
         parts += [
             "## Steps to threshold\n",
             f"Threshold: {THRESHOLD_FRACTION:.0%} of the way from the random policy's return to the plain learner's "

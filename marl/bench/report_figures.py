@@ -61,6 +61,8 @@ def plot_methods(
                         drawn = True
         if column in (None, TRAIN_RETURN):
             ax.axhline(report.random[task]["mean"], color="black", lw=0.8, ls=":", label="random policy")
+            if task in report.heuristic:
+                ax.axhline(report.heuristic[task]["mean"], color="black", lw=0.8, ls="--", label="heuristic policy")
         _finish_axes(ax, task, ylabel)
     figure.suptitle(title)
     if drawn:

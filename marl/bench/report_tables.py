@@ -15,6 +15,7 @@ from marl.bench.aggregate import (
     PROMPT_RATIO,
     first_step_reaching,
     mean_std,
+    share_of_range,
     speedup,
     values_at,
 )
@@ -99,6 +100,34 @@ def return_table(report: Report, algo: str, column: str | None = None) -> str:
             texts = [t if n in (0, n_seeds) else f"{t} (n={n})" for t, n in zip(texts, counts)]
             rows.append([task, format_steps(step), *texts])
     return markdown_table(header, rows)
+
+
+def reference_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
+    """
+    The final evaluation return of each method on the tasks that have a heuristic, and how far it is from the
+    random policy's return to the heuristic's.
+
+    :return: Markdown (empty when no task has a heuristic) and rows.
+    """
+    prompts = sorted({p for task in report.heuristic for p in report.prompts_of(task)}, key=PROMPT_ORDER.index)
+    rows, lines = [], []
+    for task in (t for t in report.profile.all_tasks if t in report.heuristic):
+        random_return, heuristic_return = report.random[task]["mean"], report.heuristic[task]["mean"]
+        for algo in report.profile.grid_of(task)[0]:
+            row: dict[str, Any] = {"task": task, "algo": algo, "random": random_return, "heuristic": heuristic_return}
+            row["final"], row["share"] = {}, {}
+            cells = [task, algo.upper(), f"{random_return:.2f}", f"{heuristic_return:.2f}"]
+            for prompt in prompts:
+                final = _final(report, task, algo, prompt) if prompt in report.prompts_of(task) else None
+                share = None if final is None else share_of_range(final[0], random_return, heuristic_return)
+                row["final"][prompt], row["share"][prompt] = final, share
+                cells.append(format_mean_std(final) + ("" if share is None else f" ({share:.0%})"))
+            rows.append(row)
+            lines.append(cells)
+    if not rows:
+        return "", rows
+    header = ["task", "algo", "random", "heuristic", *(f"{MODE_NAMES[p]} final" for p in prompts)]
+    return markdown_table(header, lines), rows
 
 
 def threshold_rows(report: Report) -> list[dict[str, Any]]:
