@@ -287,10 +287,7 @@ def plot_command(args: argparse.Namespace) -> int:
     groups = group_curves(curves, args.group_by)
     plot_learning_curves(groups, args.output, title=args.title, x_axis=args.x)
     for group in groups:
-        print(
-            f"{group.label} on {group.env}: {group.n_runs} run(s), {group.mean[-1]:.2f} ± {group.std[-1]:.2f} "
-            f"at {group.x[-1]:.0f} {args.x}"
-        )
+        print(group.summary(args.x))
         for line in group.notes(args.x):
             print(f"  {line}")
     if args.group_by is None:

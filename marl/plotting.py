@@ -30,6 +30,9 @@ Alignment: a run's curve is the mean return of each of its evaluations. The runs
 on the range that all of them cover (from the latest first evaluation to the earliest last one), at every
 evaluation step any of them has in that range; a run is linearly interpolated at the steps it did not
 evaluate at. Runs that share their evaluation steps (same ``--eval-freq``) are thus not interpolated at all.
+
+Win rate: where every run of a group logged one at each evaluation (``win_rates`` in ``evaluations.npz``: SMAX),
+its mean ± std is aligned the same way and drawn in a second row of panels.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from __future__ import annotations
 import glob
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +52,7 @@ from marl.registry import prompt_label
 from marl.run_folder import (
     CONFIG_FILE,
     EPISODES_COLUMN,
+    EVALUATIONS_FILE,
     PROMPT_NONE,
     TIMESTEPS_COLUMN,
     RunConfig,
@@ -87,12 +91,14 @@ class RunCurve:
     :param config: Its ``config.yml``.
     :param x: ``[n_evals]`` where each evaluation ran (env steps or training episodes).
     :param returns: ``[n_evals]`` mean evaluation return.
+    :param win_rates: ``[n_evals]`` share of the evaluation episodes won, ``None`` for a task without wins.
     """
 
     folder: Path
     config: RunConfig
     x: np.ndarray
     returns: np.ndarray
+    win_rates: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,7 @@ class GroupCurve:
     :param named: The settings its label names, with their values.
     :param differences: What its runs differ in (:attr:`RunGroup.differences`).
     :param cuts: Its runs that were evaluated outside ``x``'s range.
+    :param win_rate: Mean and std over runs of the win rate on ``x``, ``None`` unless every run has one.
     """
 
     algo: str
@@ -174,6 +181,14 @@ class GroupCurve:
     named: tuple[tuple[str, Any], ...] = ()
     differences: Mapping[str, Difference] = field(default_factory=dict)
     cuts: tuple[RunCut, ...] = ()
+    win_rate: tuple[np.ndarray, np.ndarray] | None = None
+
+    def summary(self, x_axis: str = "timesteps") -> str:
+        """:return: One line: the group, its runs and its final mean ± std return (and win rate, where it has one)."""
+        text = f"{self.label} on {self.env}: {self.n_runs} run(s), {self.mean[-1]:.2f} ± {self.std[-1]:.2f}"
+        if self.win_rate is not None:
+            text += f", win rate {self.win_rate[0][-1]:.2f} ± {self.win_rate[1][-1]:.2f}"
+        return f"{text} at {self.x[-1]:.0f} {x_axis}"
 
     def notes(self, x_axis: str = "timesteps") -> list[str]:
         """
@@ -230,7 +245,19 @@ def load_run_curve(folder: str | os.PathLike[str], x_axis: str = "timesteps") ->
         steps, episodes = progress[TIMESTEPS_COLUMN][known], progress[EPISODES_COLUMN][known]
         order = np.argsort(steps, kind="stable")
         x = np.interp(x, np.concatenate([[0.0], steps[order]]), np.concatenate([[0.0], episodes[order]]))
-    return RunCurve(folder, config, x, evaluations.results.mean(axis=1))
+    return RunCurve(folder, config, x, evaluations.results.mean(axis=1), read_win_rates(folder))
+
+
+def read_win_rates(folder: str | os.PathLike[str]) -> np.ndarray | None:
+    """
+    :param folder: A run folder.
+    :return: ``[n_evals]`` the win rate of each evaluation (``evaluations.npz``'s ``win_rates``), ``None`` when
+        the task has no wins or the file does not hold one per evaluation.
+    """
+    with np.load(Path(folder) / EVALUATIONS_FILE) as archive:
+        if "win_rates" not in archive or len(archive["win_rates"]) != len(archive["timesteps"]):
+            return None
+        return archive["win_rates"].astype(np.float64)
 
 
 # ---- grouping --------------------------------------------------------------------------------------------
@@ -411,6 +438,10 @@ def group_curves(curves: Sequence[RunCurve], group_by: Sequence[str] | None = No
     result = []
     for group in group_runs(curves, group_by):
         x, mean, std = aggregate(group.runs)
+        win_rate = None
+        wins = [replace(run, returns=run.win_rates) for run in group.runs if run.win_rates is not None]
+        if len(wins) == len(group.runs):
+            win_rate = aggregate(wins)[1:]
         result.append(
             GroupCurve(
                 group.algo,
@@ -424,6 +455,7 @@ def group_curves(curves: Sequence[RunCurve], group_by: Sequence[str] | None = No
                 named=group.named,
                 differences=group.differences,
                 cuts=cut_runs(group.runs),
+                win_rate=win_rate,
             )
         )
     return result
@@ -443,25 +475,38 @@ def plot_learning_curves(
     if not groups:
         raise ValueError("no runs to plot")
     envs = sorted({group.env for group in groups})
-    figure = Figure(figsize=(5.0 * len(envs), 4.0), layout="constrained")
+    with_wins = any(group.win_rate is not None for group in groups)
+    figure = Figure(figsize=(5.0 * len(envs), 4.0 * (1 + with_wins)), layout="constrained")
     FigureCanvasAgg(figure)  # headless rendering, whatever matplotlib backend is configured
-    axes = figure.subplots(1, len(envs), squeeze=False)[0]
-    for ax, env in zip(axes, envs):
-        for group in (g for g in groups if g.env == env):
-            (line,) = ax.plot(
-                group.x, group.mean, label=f"{group.label} ({group.n_runs} run{'s' * (group.n_runs > 1)})"
-            )
-            ax.fill_between(group.x, group.mean - group.std, group.mean + group.std, color=line.get_color(), alpha=0.2)
-        ax.set_title(env)
-        ax.set_xlabel(_X_LABELS[x_axis])
-        ax.set_ylabel("evaluation return (mean ± std over runs)")
-        ax.grid(alpha=0.3)
-        ax.legend()
+    axes = figure.subplots(1 + with_wins, len(envs), squeeze=False)
+    for column, env in enumerate(envs):
+        members = [g for g in groups if g.env == env]
+        _draw_panel(axes[0][column], env, [(g, g.mean, g.std) for g in members], x_axis, "evaluation return")
+        if with_wins:
+            wins = [(g, *g.win_rate) for g in members if g.win_rate is not None]
+            if wins:
+                _draw_panel(axes[1][column], env, wins, x_axis, "win rate")
+            else:
+                axes[1][column].set_axis_off()  # a task without wins
     if title:
         figure.suptitle(title)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(output, dpi=100)
+
+
+def _draw_panel(
+    ax: Any, env: str, curves: Sequence[tuple[GroupCurve, np.ndarray, np.ndarray]], x_axis: str, what: str
+) -> None:
+    """Draw one panel: a line (mean) and band (± std) per group, of its return or its win rate."""
+    for group, mean, std in curves:
+        (line,) = ax.plot(group.x, mean, label=f"{group.label} ({group.n_runs} run{'s' * (group.n_runs > 1)})")
+        ax.fill_between(group.x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    ax.set_title(env)
+    ax.set_xlabel(_X_LABELS[x_axis])
+    ax.set_ylabel(f"{what} (mean ± std over runs)")
+    ax.grid(alpha=0.3)
+    ax.legend()
 
 
 def expand_run_paths(paths: list[str]) -> list[Path]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
@@ -148,3 +149,36 @@ def test_report_figures_split_a_method_the_same_way(tmp_path):
         ("n_envs=8", [1]),
     ]
     assert figure_groups([runs[0], runs[2]]) == [("", [runs[0], runs[2]])]
+
+
+def with_win_rates(folder: Path, win_rates: np.ndarray) -> Path:
+    """:return: The run folder, its ``evaluations.npz`` rewritten with ``win_rates`` (as a SMAX run logs them)."""
+    with np.load(folder / "evaluations.npz") as archive:
+        arrays = {name: archive[name] for name in archive.files}
+    np.savez(folder / "evaluations.npz", **arrays, win_rates=win_rates)
+    return folder
+
+
+def test_win_rates_are_averaged_printed_and_drawn_in_a_second_row(tmp_path, capsys):
+    folders = [
+        with_win_rates(make_run(tmp_path / "seed0"), np.array([0.0, 0.5, 1.0])),
+        with_win_rates(make_run(tmp_path / "seed1", seed=1), np.array([0.0, 0.25, 0.5])),
+    ]
+    (group,) = group_curves([load_run_curve(folder) for folder in folders])
+    assert group.win_rate is not None
+    assert group.win_rate[0].tolist() == [0.0, 0.375, 0.75] and group.win_rate[1].tolist() == [0.0, 0.125, 0.25]
+    assert (
+        plot(folders, tmp_path, capsys)[0]
+        == "QMIX on spread-3: 2 run(s), 4.00 ± 0.50, win rate 0.75 ± 0.25 at 300 timesteps"
+    )
+    assert iio.imread(tmp_path / "curves.png").shape[0] == 800  # two rows of 4-inch panels at 100 dpi
+
+
+def test_a_task_without_wins_has_no_win_rate(tmp_path, capsys):
+    plain = make_run(tmp_path / "plain")
+    mismatched = with_win_rates(make_run(tmp_path / "resumed"), np.array([1.0]))  # not one per evaluation
+    assert load_run_curve(plain).win_rates is None and load_run_curve(mismatched).win_rates is None
+    (group,) = group_curves([load_run_curve(plain), load_run_curve(mismatched)])
+    assert group.win_rate is None
+    assert "win rate" not in plot([plain], tmp_path, capsys)[0]
+    assert iio.imread(tmp_path / "curves.png").shape[0] == 400
