@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -12,6 +13,7 @@ import pytest
 from marl.bench.aggregate import (
     HEURISTIC_FILE,
     RANDOM_FILE,
+    WIN_RATE,
     SeedCurve,
     first_step_reaching,
     heuristic_baselines,
@@ -118,3 +120,32 @@ def test_a_committed_report_regenerates_identically_but_for_its_generated_by_lin
     assert json.loads((results / REPORT_FILE).read_text()) == json.loads((COMMITTED / REPORT_FILE).read_text())
     assert "| spread-50 | QMIX | -9927.09 | -6482.44 |" in written  # the heuristic's row, shares of its range
     assert sorted(p.name for p in results.glob("*.png")) == sorted(p.name for p in COMMITTED.glob("*.png"))
+
+
+def _log_win_rates(progress: Path) -> None:
+    """Add a win rate to every evaluation row of a ``progress.csv`` (as a SMAX run logs it): its return > -10000."""
+    with progress.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row[WIN_RATE] = "" if not row["eval/mean_reward"] else str(float(float(row["eval/mean_reward"]) > -10000))
+    with progress.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_a_task_that_logs_a_win_rate_gets_its_figure_table_and_curve(tmp_path):
+    results = tmp_path / COMMITTED.name
+    shutil.copytree(COMMITTED, results, ignore=shutil.ignore_patterns("*.png", MARKDOWN_FILE, REPORT_FILE))
+    for progress in results.glob("raw/**/progress.csv"):
+        _log_win_rates(progress)
+    data = Report(results).write()
+    written = (results / MARKDOWN_FILE).read_text()
+    assert "## Win rate" in written and "![greedy evaluation win rate" in written
+    assert (results / "scaling-50_win_rate.png").is_file()
+    plain, tree = data["methods"]["spread-50/qmix/none"], data["methods"]["spread-50/qmix/tree"]
+    # Plain QMIX ends at -12208 ± 1051 (every seed below -10000: lost), prompted at -9543 ± 119 (every seed won).
+    assert plain["win_rate_at"]["500000"] == (0.0, 0.0) and tree["win_rate_at"]["500000"] == (1.0, 0.0)
+    assert tree["win_rate_curve"]["x"][-1] == 500000 and tree["win_rate_curve"]["n_runs"] == 3
+    win_table = written.split("## Win rate")[1].split("## ")[0]
+    assert "| spread-50 | 500k | **1.00 ± 0.00** | 0.00 ± 0.00 |" in win_table

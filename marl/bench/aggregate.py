@@ -29,6 +29,7 @@ HEURISTIC_FILE = "heuristic_policy.json"
 COLLABORATIVE_FILE = "collaborative.json"
 THRESHOLD_FRACTION = 0.9  # 90 % of the way from random to the plain learner's final return
 TRAIN_RETURN = "rollout/ep_rew_mean"
+WIN_RATE = "eval/win_rate"  # logged beside the evaluation return where a task reports wins (SMAX)
 PROMPT_RATIO = "prompt/ratio"
 PROMPT_ORDER = ("tree", "pool", PROMPT_NONE)  # the paper's column order: (T), (P), plain
 

@@ -38,6 +38,7 @@ from marl.bench.aggregate import (
     RANDOM_FILE,
     THRESHOLD_FRACTION,
     TRAIN_RETURN,
+    WIN_RATE,
     RunData,
     SeedCurve,
     heuristic_baselines,
@@ -93,6 +94,12 @@ class Report:
         self.collaborative: dict[str, Any] = (
             json.loads(collaborative_path.read_text()) if collaborative_path.is_file() else {}
         )
+        #: The tasks whose runs logged a win rate (SMAX), in the profile's order.
+        self.win_rate_tasks = [
+            task
+            for task in self.profile.all_tasks
+            if any(run.spec.task == task and run.column_curve(WIN_RATE) is not None for run in self.runs.values())
+        ]
         self.methods = [
             (task, algo, prompt)
             for task in self.profile.all_tasks
@@ -177,6 +184,7 @@ class Report:
             "ratio": out.parent / f"{name}_prompt_ratio.png",
             "ablations": out.parent / f"{name}_ablations.png",
             "collaborative": out.parent / f"{name}_collaborative.png",
+            "win_rate": out.parent / f"{name}_win_rate.png",
         }
         drawn = {
             "eval": plot_methods(
@@ -198,6 +206,10 @@ class Report:
             ),
             "ablations": plot_ablations(self, figures["ablations"]),
             "collaborative": plot_collaborative(self, figures["collaborative"]),
+            "win_rate": bool(self.win_rate_tasks)
+            and plot_methods(
+                self, figures["win_rate"], WIN_RATE, "win rate", "Greedy evaluation win rate", tasks=self.win_rate_tasks
+            ),
         }
         thresholds = threshold_rows(self)
         wall_md, wall_rows = wall_table(self)
@@ -266,7 +278,7 @@ class Report:
         evaluation = self.eval_curve(runs)
         train = seed_curve([r.column_curve(TRAIN_RETURN) for r in runs])
         ratio = seed_curve([r.column_curve(PROMPT_RATIO) for r in runs])
-        return {
+        summary: dict[str, Any] = {
             "seeds": [r.spec.seed for r in runs],
             "eval_at": {
                 str(s): mean_std(values_at([r.eval_curve for r in runs], s)) for s in self.profile.report_steps
@@ -275,6 +287,12 @@ class Report:
             "train_return_curve": None if train is None else train.to_dict(),
             "prompt_ratio_curve": None if ratio is None else ratio.to_dict(),
         }
+        if task in self.win_rate_tasks:
+            wins = [curve for curve in (r.column_curve(WIN_RATE) for r in runs) if curve is not None]
+            won = seed_curve(wins)
+            summary["win_rate_at"] = {str(s): mean_std(values_at(wins, s)) for s in self.profile.report_steps}
+            summary["win_rate_curve"] = None if won is None else won.to_dict()
+        return summary
 
     def _markdown(
         self,
@@ -341,6 +359,17 @@ class Report:
                 "in brackets how far it is from the random policy's return (0 %) to the heuristic's (100 %)\n"
             )
             parts.append(reference_md + "\n")
+        if self.win_rate_tasks:
+            parts += [
+                "## Win rate\n",
+                f"`{WIN_RATE}`: the share of the greedy evaluation episodes won, logged beside the return where a "
+                f"task reports wins ({', '.join(self.win_rate_tasks)}).\n",
+                image("win_rate", "greedy evaluation win rate, mean ± std over seeds"),
+            ]
+            for algo in profile.all_algos:
+                if any(task in self.win_rate_tasks for task in self.tasks_of(algo)):
+                    parts.append(f"**{algo.upper()}**, evaluation win rate at fixed steps\n")
+                    parts.append(return_table(self, algo, WIN_RATE, only=self.win_rate_tasks) + "\n")
         parts += [
             "## Steps to threshold\n",
             f"Threshold: {THRESHOLD_FRACTION:.0%} of the way from the random policy's return to the plain learner's "

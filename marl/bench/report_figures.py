@@ -32,7 +32,13 @@ TITLE_WIDTH = 48  # characters per line of a panel title (a 5-inch panel)
 
 
 def plot_methods(
-    report: Report, path: Path, column: str | None, ylabel: str, title: str, prompted_only: bool = False
+    report: Report,
+    path: Path,
+    column: str | None,
+    ylabel: str,
+    title: str,
+    prompted_only: bool = False,
+    tasks: Sequence[str] | None = None,
 ) -> bool:
     """
     One panel per task, one line (seed mean) and band (± std) per method.
@@ -42,11 +48,13 @@ def plot_methods(
     :param ylabel: Y axis label.
     :param title: Figure title.
     :param prompted_only: Leave out the plain learners (prompting diagnostics).
+    :param tasks: The tasks to draw (default: all).
     :return: Whether anything was drawn (nothing is written otherwise).
     """
-    figure, axes = _figure(len(report.profile.all_tasks))
+    tasks = report.profile.all_tasks if tasks is None else tasks
+    figure, axes = _figure(len(tasks))
     drawn = False
-    for ax, task in zip(axes, report.profile.all_tasks):
+    for ax, task in zip(axes, tasks):
         for index, algo in enumerate(report.profile.grid_of(task)[0]):
             for prompt in report.prompts_of(task):
                 if prompted_only and prompt == PROMPT_NONE:

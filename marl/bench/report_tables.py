@@ -74,15 +74,16 @@ def bold_best(cells: Sequence[tuple[float, float] | None], digits: int = 2) -> l
 # ---- tables ----------------------------------------------------------------------------------------------
 
 
-def return_table(report: Report, algo: str, column: str | None = None) -> str:
+def return_table(report: Report, algo: str, column: str | None = None, only: Sequence[str] | None = None) -> str:
     """
     The paper's Table 1/2 layout for one algorithm: a row per (task, step), a column per prompt mode.
 
     :param algo: Algorithm.
     :param column: ``None`` for the greedy evaluation return, else a ``progress.csv`` column.
+    :param only: Keep only these of its tasks (default: all).
     :return: Markdown.
     """
-    tasks = report.tasks_of(algo)
+    tasks = [task for task in report.tasks_of(algo) if only is None or task in only]
     prompts = report.prompts_of(tasks[0])
     header = ["task", "steps", *(method_label(algo, p) for p in prompts)]
     rows = []
