@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -10,11 +11,15 @@ import numpy as np
 import pytest
 
 from marl.bench.aggregate import (
+    HEURISTIC_FILE,
     RANDOM_FILE,
+    WIN_RATE,
     SeedCurve,
     first_step_reaching,
+    heuristic_baselines,
     mean_std,
     random_baselines,
+    share_of_range,
     speedup,
     threshold_return,
     values_at,
@@ -76,6 +81,27 @@ def test_random_policy_is_cached(tmp_path):
     assert random_baselines(tmp_path, ["spread-3"], 100)["spread-3"]["mean"] == 123.0
 
 
+def test_the_heuristic_is_measured_on_the_random_episodes_and_cached_for_tasks_that_have_one(tmp_path):
+    random = random_baselines(tmp_path, ["spread-3"], 20)["spread-3"]
+    heuristic = heuristic_baselines(tmp_path, ["spread-3", "lbf-5x5-2p-1f", "smax-3m"], 20)
+    assert list(heuristic) == ["spread-3"]  # LBF and SMAX have no heuristic: no reference line, no share
+    assert heuristic["spread-3"]["seed"] == random["seed"] and heuristic["spread-3"]["episodes"] == 20
+    assert heuristic["spread-3"]["mean"] > random["mean"] + 20
+    cached = json.loads((tmp_path / HEURISTIC_FILE).read_text())
+    assert list(cached) == ["spread-3"]
+    cached["spread-3"]["mean"] = 7.0
+    (tmp_path / HEURISTIC_FILE).write_text(json.dumps(cached))
+    assert heuristic_baselines(tmp_path, ["spread-3"], 20)["spread-3"]["mean"] == 7.0
+    assert heuristic_baselines(tmp_path / "none", ["lbf-5x5-2p-1f"], 20) == {}
+    assert not (tmp_path / "none").exists()
+
+
+def test_share_of_the_way_from_random_to_the_heuristic():
+    assert share_of_range(-50.0, -80.0, -20.0) == pytest.approx(0.5)
+    assert share_of_range(-90.0, -80.0, -20.0) == pytest.approx(-1 / 6)  # below random
+    assert share_of_range(-50.0, -20.0, -80.0) is None  # a heuristic no better than random gives no scale
+
+
 # ---- a committed results set ---------------------------------------------------------------------------------
 
 COMMITTED = Path(__file__).resolve().parent.parent / "results" / "scaling-50"
@@ -92,4 +118,34 @@ def test_a_committed_report_regenerates_identically_but_for_its_generated_by_lin
         and written.splitlines()[:2] == committed.splitlines()[:2]
     )
     assert json.loads((results / REPORT_FILE).read_text()) == json.loads((COMMITTED / REPORT_FILE).read_text())
+    assert "| spread-50 | QMIX | -9927.09 | -6482.44 |" in written  # the heuristic's row, shares of its range
     assert sorted(p.name for p in results.glob("*.png")) == sorted(p.name for p in COMMITTED.glob("*.png"))
+
+
+def _log_win_rates(progress: Path) -> None:
+    """Add a win rate to every evaluation row of a ``progress.csv`` (as a SMAX run logs it): its return > -10000."""
+    with progress.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row[WIN_RATE] = "" if not row["eval/mean_reward"] else str(float(float(row["eval/mean_reward"]) > -10000))
+    with progress.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_a_task_that_logs_a_win_rate_gets_its_figure_table_and_curve(tmp_path):
+    results = tmp_path / COMMITTED.name
+    shutil.copytree(COMMITTED, results, ignore=shutil.ignore_patterns("*.png", MARKDOWN_FILE, REPORT_FILE))
+    for progress in results.glob("raw/**/progress.csv"):
+        _log_win_rates(progress)
+    data = Report(results).write()
+    written = (results / MARKDOWN_FILE).read_text()
+    assert "## Win rate" in written and "![greedy evaluation win rate" in written
+    assert (results / "scaling-50_win_rate.png").is_file()
+    plain, tree = data["methods"]["spread-50/qmix/none"], data["methods"]["spread-50/qmix/tree"]
+    # Plain QMIX ends at -12208 ± 1051 (every seed below -10000: lost), prompted at -9543 ± 119 (every seed won).
+    assert plain["win_rate_at"]["500000"] == (0.0, 0.0) and tree["win_rate_at"]["500000"] == (1.0, 0.0)
+    assert tree["win_rate_curve"]["x"][-1] == 500000 and tree["win_rate_curve"]["n_runs"] == 3
+    win_table = written.split("## Win rate")[1].split("## ")[0]
+    assert "| spread-50 | 500k | **1.00 ± 0.00** | 0.00 ± 0.00 |" in win_table
