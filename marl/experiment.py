@@ -326,6 +326,8 @@ def _restore_evaluations(evaluation: EvalCallbackType, folder: Path) -> None:
     evaluation.evaluations_results = evaluations.results.tolist()
     evaluation.evaluations_length = evaluations.ep_lengths.tolist()
     evaluation.best_mean_reward = float(evaluations.results.mean(axis=1).max())
+    if evaluations.win_rates is not None and hasattr(evaluation, "evaluations_win_rates"):
+        evaluation.evaluations_win_rates = evaluations.win_rates.tolist()
 
 
 def start_run(

@@ -206,22 +206,25 @@ class Evaluations:
     :param timesteps: ``[n_evals]`` steps at which each evaluation ran.
     :param results: ``[n_evals, n_episodes]`` returns.
     :param ep_lengths: ``[n_evals, n_episodes]`` episode lengths.
+    :param win_rates: ``[n_evals]`` shares of won episodes, for tasks that report wins (SMAX), else ``None``.
     """
 
     timesteps: np.ndarray
     results: np.ndarray
     ep_lengths: np.ndarray
+    win_rates: np.ndarray | None = None
 
     def up_to(self, timesteps: int) -> Evaluations:
         """:return: The evaluations run at or before ``timesteps``."""
         keep = self.timesteps <= timesteps
-        return Evaluations(self.timesteps[keep], self.results[keep], self.ep_lengths[keep])
+        wins = None if self.win_rates is None else self.win_rates[keep]
+        return Evaluations(self.timesteps[keep], self.results[keep], self.ep_lengths[keep], wins)
 
     def save(self, folder: str | os.PathLike[str]) -> None:
         """Write ``evaluations.npz`` into ``folder``."""
-        np.savez(
-            Path(folder) / EVALUATIONS_FILE, timesteps=self.timesteps, results=self.results, ep_lengths=self.ep_lengths
-        )
+        wins = {} if self.win_rates is None else {"win_rates": self.win_rates}
+        arrays = {"timesteps": self.timesteps, "results": self.results, "ep_lengths": self.ep_lengths, **wins}
+        np.savez(Path(folder) / EVALUATIONS_FILE, **arrays)
 
 
 def read_evaluations(folder: str | os.PathLike[str]) -> Evaluations | None:
@@ -238,11 +241,14 @@ def read_evaluations(folder: str | os.PathLike[str]) -> Evaluations | None:
     try:
         with np.load(path) as archive:
             timesteps, results, lengths = (archive[name] for name in ("timesteps", "results", "ep_lengths"))
+            # Only where every evaluation has one (a file written by a resume before win rates were kept has fewer).
+            wins = archive["win_rates"] if len(archive.get("win_rates", ())) == len(timesteps) else None
     except (KeyError, ValueError, OSError) as error:
         raise ValueError(f"{path} is not an evaluations file (timesteps, results, ep_lengths): {error}") from error
     if results.ndim != 2 or results.shape[0] != timesteps.shape[0]:
         raise ValueError(f"{path}: results must be [n_evals, n_episodes], got {results.shape} for {timesteps.shape}")
-    return Evaluations(timesteps.astype(np.int64), results.astype(np.float64), lengths.astype(np.int64))
+    wins = None if wins is None else wins.astype(np.float64)
+    return Evaluations(timesteps.astype(np.int64), results.astype(np.float64), lengths.astype(np.int64), wins)
 
 
 def read_progress(folder: str | os.PathLike[str]) -> dict[str, np.ndarray]:
