@@ -15,7 +15,7 @@ from sb3_ctx.prompting.bridge import start_advantages, top_trajectories
 from sb3_ctx.prompting.config import DEFAULT_PRESET, PRESETS, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 from sb3_ctx.prompting.styles import prompt_style
-from sb3_ctx.prompting.switch import SwitchCalibration
+from sb3_ctx.prompting.switch import SwitchCalibration, cosine_distance
 from sb3_ctx.prompting.trajectory import Trajectory
 
 # ---- presets ----------------------------------------------------------------------------------------
@@ -229,7 +229,7 @@ def test_teacher_forced_errors_match_what_the_predictor_expects_when_acting():
 def test_calibrated_threshold_is_the_quantile_of_the_scaled_held_out_errors():
     prompter, metrics, _ = calibrated_prompter(quantile=0.75)
     routes = prompter.routes.select_routes(4)
-    threshold = prompter._calibrate_switch(routes)
+    threshold = prompter.switch.metric.calibrate(prompter.predictor, routes)["switch_threshold"]
     predicted, real = prompter.predictor.prediction_errors(routes)
     scale = np.sqrt((real.astype(np.float64) ** 2).mean(axis=(0, 1))) + 1e-3
     errors = np.sqrt((((predicted - real) / scale) ** 2).mean(axis=-1)).max(axis=-1)
@@ -243,7 +243,7 @@ def test_calibrated_switch_sees_a_small_mismatch_that_cosine_misses():
     real = np.ones((1, 2, 4))
     predicted = real.copy()
     predicted[0, 0, 0] += 0.1  # ten steps' worth of that feature's motion, a 0.1 % change of the vector
-    assert prompter.switch.distance(predicted, real)[0] < 0.01  # the paper's cosine keeps the predictor
+    assert cosine_distance(predicted, real)[0] < 0.01  # the paper's cosine keeps the predictor
     prompter.switch.reset()
     assert not prompter.switch.update(predicted, real)[0]
     prompter.switch.reset()

@@ -1,12 +1,20 @@
-"""The switch function: Eq. 12 thresholds, cosine distance and the per-episode relay."""
+"""The switch function: Eq. 12 thresholds, its distances (cosine, calibrated) and the per-episode relay."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sb3_ctx.prompting.config import PromptConfig
-from sb3_ctx.prompting.switch import SwitchFunction
+from sb3_ctx.prompting.config import SWITCH_DISTANCES, PromptConfig
+from sb3_ctx.prompting.switch import (
+    SWITCH_DISTANCE_CLASSES,
+    CalibratedDistance,
+    CosineDistance,
+    SwitchCalibration,
+    SwitchFunction,
+    cosine_distance,
+    switch_distance,
+)
 
 # d_start = 0.1, d_end = 0.5, T = 20: d_delta = (0.5 - 0.1) / 20 = 0.02.
 SCHEDULE = PromptConfig(switch_threshold=None, switch_d_start=0.1, switch_d_end=0.5)
@@ -61,34 +69,34 @@ def test_threshold_rejects_negative_or_fractional_steps():
     ],
 )
 def test_cosine_distance_by_hand(predicted, real, expected):
-    assert SwitchFunction.distance(obs(predicted), obs(real))[0] == pytest.approx(expected)
+    assert cosine_distance(obs(predicted), obs(real))[0] == pytest.approx(expected)
 
 
 def test_distance_is_the_largest_over_agents_per_env():
     # env 0: agents at distances 0, 0.04, 1 -> 1; env 1: agents at 0, 0, 0.04 -> 0.04.
     predicted = np.array([[[1, 0], [3, 4], [1, 0]], [[1, 0], [0, 2], [3, 4]]], dtype=np.float32)
     real = np.array([[[1, 0], [4, 3], [0, 1]], [[3, 0], [0, 1], [4, 3]]], dtype=np.float32)
-    np.testing.assert_allclose(SwitchFunction.distance(predicted, real), [1.0, 0.04], atol=1e-7)
+    np.testing.assert_allclose(cosine_distance(predicted, real), [1.0, 0.04], atol=1e-7)
 
 
 def test_mean_reduction_averages_the_agents_and_keeps_control_through_one_mismatch():
     predicted = np.array([[[1, 0], [3, 4], [1, 0]]], dtype=np.float32)
     real = np.array([[[1, 0], [4, 3], [0, 1]]], dtype=np.float32)  # agent distances 0, 0.04, 1
-    np.testing.assert_allclose(SwitchFunction.distance(predicted, real, "mean"), [1.04 / 3], atol=1e-7)
+    np.testing.assert_allclose(cosine_distance(predicted, real, "mean"), [1.04 / 3], atol=1e-7)
     for reduction, in_control in (("max", False), ("mean", True)):
         switch = SwitchFunction(PromptConfig(switch_threshold=0.4, switch_agent_reduction=reduction), n_envs=1)
         np.testing.assert_array_equal(switch.update(predicted, real), [in_control])
     with pytest.raises(ValueError, match=r"reduction must be one of \['max', 'mean'\]"):
-        SwitchFunction.distance(predicted, real, "median")
+        cosine_distance(predicted, real, "median")
     with pytest.raises(ValueError, match="switch_agent_reduction"):
         PromptConfig(switch_agent_reduction="median")
 
 
 def test_distance_rejects_mismatched_shapes():
     with pytest.raises(ValueError, match="same shape"):
-        SwitchFunction.distance(np.zeros((1, 2, 3)), np.zeros((1, 3, 3)))
+        cosine_distance(np.zeros((1, 2, 3)), np.zeros((1, 3, 3)))
     with pytest.raises(ValueError, match="n_envs, n_agents, obs_dim"):
-        SwitchFunction.distance(np.zeros((2, 3)), np.zeros((2, 3)))
+        cosine_distance(np.zeros((2, 3)), np.zeros((2, 3)))
 
 
 def test_predictor_keeps_control_while_predictions_match_and_never_takes_it_back():
@@ -167,3 +175,65 @@ def test_bad_input_is_rejected():
         switch.reset(np.array([True]))
     with pytest.raises(ValueError, match="booleans"):
         switch.reset(np.array([1, 0]))
+
+
+# ---- distances ----------------------------------------------------------------------------------
+
+
+class ScriptedPredictor:
+    """Teacher-forced changes that miss the real ones by a known amount on feature 0."""
+
+    def prediction_errors(self, routes):
+        real = np.tile(np.array([0.3, 0.0, 0.4]), (len(routes), 2, 1))
+        predicted = real.copy()
+        predicted[:, 0, 0] += np.arange(len(routes))
+        return predicted, real
+
+
+def test_each_distance_is_made_by_its_name_and_an_unknown_one_names_the_valid_ones():
+    assert tuple(SWITCH_DISTANCE_CLASSES) == SWITCH_DISTANCES
+    assert type(switch_distance(PromptConfig())) is CosineDistance
+    assert type(SwitchFunction(PromptConfig(switch_distance="calibrated")).metric) is CalibratedDistance
+    config = PromptConfig()
+    config.switch_distance = "euclidean"  # past PromptConfig's own check
+    with pytest.raises(ValueError, match=r"valid distances are \['cosine', 'calibrated'\]"):
+        switch_distance(config)
+
+
+def test_cosine_trains_on_every_route_and_keeps_no_state():
+    metric = CosineDistance(PromptConfig())
+    routes = list(range(8))
+    assert metric.split_routes(routes) == (routes, [])
+    assert metric.calibrate(ScriptedPredictor(), routes) == {}
+    assert metric.calibration is None and metric.state_dict() is None
+
+
+def test_calibrated_holds_a_quarter_out_and_tolerates_the_quantile_of_the_scaled_errors():
+    metric = CalibratedDistance(PromptConfig(switch_distance="calibrated", switch_quantile=0.5))
+    assert metric.split_routes(list(range(8))) == ([0, 1, 2, 3, 4, 5], [6, 7])
+    assert metric.split_routes(list(range(3))) == ([0, 1], [2])
+    assert metric.split_routes([0]) == ([0], [0])  # a single route serves both
+    # RMS change per feature: 0.3, 0, 0.4 (+ the floor); route r misses feature 0 of agent 0 by r.
+    metrics = metric.calibrate(ScriptedPredictor(), [0, 1, 2])
+    scale = np.array([0.3, 0.0, 0.4]) + 1e-3
+    np.testing.assert_allclose(metric.calibration.feature_scale, scale)
+    errors = [r / scale[0] / np.sqrt(3) for r in range(3)]  # the max agent: sqrt(((r / s0)^2 + 0 + 0) / 3)
+    assert metrics == {"switch_threshold": pytest.approx(np.median(errors))}
+    restored = CalibratedDistance(metric.config)
+    restored.load_state_dict(metric.state_dict())
+    np.testing.assert_array_equal(restored.calibration.feature_scale, metric.calibration.feature_scale)
+    assert restored.calibration.threshold == metric.calibration.threshold
+    restored.load_state_dict(None)  # a state saved before any calibration keeps the current one
+    assert restored.calibration is not None
+
+
+def test_calibrated_measures_as_cosine_until_calibrated_then_against_its_own_threshold():
+    config = PromptConfig(switch_distance="calibrated", switch_threshold=0.1)
+    real = np.ones((1, 2, 3))
+    predicted = real + np.array([0.05, 0.0, 0.0])  # cosine distance ~2e-4: within 0.1
+    switch = SwitchFunction(config, n_envs=1)
+    assert switch.update(predicted, real)[0]
+    switch.reset()
+    switch.calibration = SwitchCalibration(np.full(3, 0.01), threshold=2.0)  # 0.05 is 5 / sqrt(3) scaled units
+    assert not switch.update(predicted, real)[0]
+    assert switch.last_distance[0] == pytest.approx(5 / np.sqrt(3))

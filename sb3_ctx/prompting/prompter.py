@@ -19,12 +19,9 @@ from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.pool import TrajectoryPool
 from sb3_ctx.prompting.predictor import ContextualPredictor
 from sb3_ctx.prompting.rollin import ROLLIN_CLASSES
-from sb3_ctx.prompting.switch import SwitchCalibration, SwitchFunction
-from sb3_ctx.prompting.trajectory import Route, Trajectory
+from sb3_ctx.prompting.switch import SwitchFunction
+from sb3_ctx.prompting.trajectory import Trajectory
 from sb3_ctx.prompting.tree import InsertResult, TrajectoryTree
-
-# Features that never move on the routes (e.g. a landmark's fixed coordinate) still get a finite scale.
-SCALE_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
@@ -241,23 +238,12 @@ class ContextualPrompter:
         routes = self.routes.select_routes(self.config.n_routes, rng=self._rng)
         if not routes:
             return {}
-        calibrating = self.config.switch_distance == "calibrated"
-        # The calibrated switch holds a quarter of the routes out of training to measure the predictor's error.
-        held_out = routes[len(routes) - max(1, len(routes) // 4) :] if calibrating and len(routes) > 1 else []
-        self.last_fit_metrics = self.predictor.fit(routes[: len(routes) - len(held_out)])
-        if calibrating:
-            self.last_fit_metrics["switch_threshold"] = self._calibrate_switch(held_out or routes)
+        training, calibration = self.switch.metric.split_routes(routes)
+        self.last_fit_metrics = self.predictor.fit(training)
+        self.last_fit_metrics.update(self.switch.metric.calibrate(self.predictor, calibration))
         self.predictor_trained = True
         self.routes.prune()
         return self.last_fit_metrics
-
-    def _calibrate_switch(self, routes: Sequence[Route]) -> float:
-        """Scale each feature by its RMS change per step and tolerate the configured quantile of the errors."""
-        predicted, real = self.predictor.prediction_errors(routes)
-        scale = np.sqrt(np.mean(real.astype(np.float64) ** 2, axis=(0, 1))) + SCALE_FLOOR
-        errors = SwitchFunction.scaled_error(predicted, real, scale, self.config.switch_agent_reduction)
-        self.switch.calibration = SwitchCalibration(scale, float(np.quantile(errors, self.config.switch_quantile)))
-        return self.switch.calibration.threshold
 
     def stats(self) -> dict[str, float]:
         """Sizes of the route source and the last predictor metrics."""
@@ -273,12 +259,7 @@ class ContextualPrompter:
             "predictor": self.predictor.state_dict(),
             "predictor_trained": self.predictor_trained,
             "rollin": self.rollin.state_dict(),
-            "switch_calibration": None
-            if self.switch.calibration is None
-            else {
-                "feature_scale": self.switch.calibration.feature_scale.tolist(),
-                "threshold": self.switch.calibration.threshold,
-            },
+            "switch_calibration": self.switch.metric.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -298,8 +279,4 @@ class ContextualPrompter:
         self.predictor.load_state_dict(state["predictor"])
         self.predictor_trained = bool(state["predictor_trained"])
         self.rollin.load_state_dict(state.get("rollin", {}))
-        calibration = state.get("switch_calibration")
-        if calibration is not None:
-            self.switch.calibration = SwitchCalibration(
-                np.asarray(calibration["feature_scale"]), calibration["threshold"]
-            )
+        self.switch.metric.load_state_dict(state.get("switch_calibration"))

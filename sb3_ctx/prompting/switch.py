@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from sb3_ctx.prompting.config import SWITCH_REDUCTIONS, PromptConfig
+from sb3_ctx.prompting.trajectory import Route
+
+# Features that never move on the routes (e.g. a landmark's fixed coordinate) still get a finite scale.
+SCALE_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
@@ -32,17 +39,188 @@ class SwitchCalibration:
         object.__setattr__(self, "threshold", float(self.threshold))
 
 
+def cosine_distance(predicted: np.ndarray, real: np.ndarray, reduction: str = "max") -> np.ndarray:
+    """
+    Cosine distance ``1 - cos`` between predicted and real observations, per env over its agents (the paper's).
+
+    A pair of zero vectors is at distance 0; a zero vector against a non-zero one at distance 1.
+
+    :param predicted: ``[n_envs, n_agents, obs_dim]`` predicted observations.
+    :param real: Real observations of the same shape.
+    :param reduction: ``"max"`` (the largest agent distance) or ``"mean"`` over agents.
+    :return: ``[n_envs]`` distances in ``[0, 2]``.
+    """
+    if reduction not in SWITCH_REDUCTIONS:
+        valid = list(SWITCH_REDUCTIONS)
+        raise ValueError(f"cosine_distance reduction must be one of {valid}, got {reduction!r}")
+    predicted = np.asarray(predicted, dtype=np.float64)
+    real = np.asarray(real, dtype=np.float64)
+    if predicted.ndim != 3 or predicted.shape != real.shape:
+        raise ValueError(
+            "cosine_distance needs predicted and real observations of the same shape "
+            f"[n_envs, n_agents, obs_dim], got {predicted.shape} and {real.shape}"
+        )
+    norms = np.linalg.norm(predicted, axis=-1) * np.linalg.norm(real, axis=-1)
+    dots = np.einsum("ead,ead->ea", predicted, real)
+    cosine = np.clip(np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0), -1.0, 1.0)
+    both_zero = ~predicted.any(axis=-1) & ~real.any(axis=-1)
+    per_agent = np.where(both_zero, 0.0, 1.0 - cosine)
+    return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
+
+
+def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndarray, reduction: str) -> np.ndarray:
+    """
+    The calibrated distance: RMS over features of ``(predicted - real) / feature_scale``, reduced over agents.
+
+    :param predicted: ``[..., n_agents, obs_dim]`` predicted observations.
+    :param real: Real observations of the same shape.
+    :param feature_scale: ``[obs_dim]`` positive scales.
+    :param reduction: ``"max"`` or ``"mean"`` over agents.
+    :return: ``[...]`` errors.
+    """
+    scaled = (np.asarray(predicted, dtype=np.float64) - np.asarray(real, dtype=np.float64)) / feature_scale
+    per_agent = np.sqrt(np.mean(scaled**2, axis=-1))
+    return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
+
+
+class ErrorPredictor(Protocol):
+    """What a distance calibrates from: the predictor's teacher-forced changes against the routes' real ones."""
+
+    def prediction_errors(self, routes: Sequence[Route]) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class SwitchDistance(ABC):
+    """
+    What the switch measures between predicted and real next observations, and what it tolerates.
+
+    :param config: Hyperparameters (``switch_agent_reduction``, ``switch_quantile``).
+    """
+
+    #: The ``switch_distance`` name.
+    name: ClassVar[str]
+
+    def __init__(self, config: PromptConfig) -> None:
+        self.config = config
+        # What the last training round measured (only the calibrated distance sets one, and acts on it).
+        self.calibration: SwitchCalibration | None = None
+
+    @abstractmethod
+    def measure(
+        self, predicted: np.ndarray, real: np.ndarray, scheduled: float | np.ndarray
+    ) -> tuple[np.ndarray, float | np.ndarray]:
+        """
+        :param predicted: ``[n_envs, n_agents, obs_dim]`` next observations the predictor expected.
+        :param real: The real ones, of the same shape.
+        :param scheduled: ``[n_envs]`` Eq. 12 thresholds at each env's next step.
+        :return: ``[n_envs]`` distances and the threshold(s) above which the predictor loses control.
+        """
+
+    def split_routes(self, routes: Sequence[Route]) -> tuple[Sequence[Route], Sequence[Route]]:
+        """
+        :param routes: The routes of one training round.
+        :return: Those the predictor trains on, and those :meth:`calibrate` measures it on (none here).
+        """
+        return routes, []
+
+    def calibrate(self, predictor: ErrorPredictor, routes: Sequence[Route]) -> dict[str, float]:
+        """
+        Measure the freshly trained predictor on ``routes`` (nothing to do here).
+
+        :param predictor: The predictor.
+        :param routes: The second part of :meth:`split_routes`.
+        :return: Figures for the training round's metrics.
+        """
+        return {}
+
+    def state_dict(self) -> dict[str, Any] | None:
+        """The calibration, as plain lists and floats (``None`` before any)."""
+        if self.calibration is None:
+            return None
+        return {"feature_scale": self.calibration.feature_scale.tolist(), "threshold": self.calibration.threshold}
+
+    def load_state_dict(self, state: dict[str, Any] | None) -> None:
+        """
+        Restore what :meth:`state_dict` saved (``None`` keeps the current calibration).
+
+        :param state: A :meth:`state_dict`.
+        """
+        if state is not None:
+            self.calibration = SwitchCalibration(np.asarray(state["feature_scale"]), state["threshold"])
+
+
+class CosineDistance(SwitchDistance):
+    """The paper's: cosine distance of raw observations against the Eq. 12 schedule."""
+
+    name = "cosine"
+
+    def measure(
+        self, predicted: np.ndarray, real: np.ndarray, scheduled: float | np.ndarray
+    ) -> tuple[np.ndarray, float | np.ndarray]:
+        return cosine_distance(predicted, real, self.config.switch_agent_reduction), scheduled
+
+
+class CalibratedDistance(CosineDistance):
+    """
+    Ours: the per-feature scaled error against a quantile of the predictor's errors on held-out routes.
+
+    Until the first training round has calibrated it, it measures as :class:`CosineDistance`.
+    """
+
+    name = "calibrated"
+
+    def measure(
+        self, predicted: np.ndarray, real: np.ndarray, scheduled: float | np.ndarray
+    ) -> tuple[np.ndarray, float | np.ndarray]:
+        if self.calibration is None:
+            return super().measure(predicted, real, scheduled)
+        reduction = self.config.switch_agent_reduction
+        return scaled_error(predicted, real, self.calibration.feature_scale, reduction), self.calibration.threshold
+
+    def split_routes(self, routes: Sequence[Route]) -> tuple[Sequence[Route], Sequence[Route]]:
+        # A quarter of the routes stays out of training; a single route serves both.
+        if len(routes) < 2:
+            return routes, routes
+        n_train = len(routes) - max(1, len(routes) // 4)
+        return routes[:n_train], routes[n_train:]
+
+    def calibrate(self, predictor: ErrorPredictor, routes: Sequence[Route]) -> dict[str, float]:
+        """Scale each feature by its RMS change per step and tolerate the configured quantile of the errors."""
+        predicted, real = predictor.prediction_errors(routes)
+        scale = np.sqrt(np.mean(real.astype(np.float64) ** 2, axis=(0, 1))) + SCALE_FLOOR
+        errors = scaled_error(predicted, real, scale, self.config.switch_agent_reduction)
+        self.calibration = SwitchCalibration(scale, float(np.quantile(errors, self.config.switch_quantile)))
+        return {"switch_threshold": self.calibration.threshold}
+
+
+#: Every distance class by its ``switch_distance`` name.
+SWITCH_DISTANCE_CLASSES: dict[str, type[SwitchDistance]] = {
+    distance.name: distance for distance in (CosineDistance, CalibratedDistance)
+}
+
+
+def switch_distance(config: PromptConfig) -> SwitchDistance:
+    """
+    :param config: Hyperparameters; ``config.switch_distance`` names the distance.
+    :return: A new distance of that kind.
+    :raises ValueError: An unknown name, naming the valid ones.
+    """
+    name = config.switch_distance
+    if name not in SWITCH_DISTANCE_CLASSES:
+        raise ValueError(f"Unknown switch_distance {name!r}; valid distances are {list(SWITCH_DISTANCE_CLASSES)}")
+    return SWITCH_DISTANCE_CLASSES[name](config)
+
+
 class SwitchFunction:
     """
     Eq. 12: the predictor keeps control while its predicted next observation matches reality.
 
-    After each step of ``n_envs`` episodes played side by side, the cosine distance between predicted
-    and real next observations (largest over agents, or their mean with ``switch_agent_reduction="mean"``)
-    is compared with the threshold ``d_{t+1}``; at the
-    first step where it is larger, the utility network takes over until the episode ends.
+    After each step of ``n_envs`` episodes played side by side, the distance between predicted and real next
+    observations (:attr:`metric`, the ``switch_distance``: by default the paper's cosine distance, largest over
+    agents or their mean with ``switch_agent_reduction="mean"``) is compared with its threshold (by default
+    ``d_{t+1}``); at the first step where it is larger, the utility network takes over until the episode ends.
 
     :param config: Hyperparameters (``switch_threshold``, ``switch_d_start``, ``switch_d_end``,
-        ``switch_agent_reduction``); the paper's defaults when omitted.
+        ``switch_agent_reduction``, ``switch_distance``); the paper's defaults when omitted.
     :param episode_limit: Longest episode ``T`` in steps, the horizon of the Eq. 12 schedule.
     :param n_envs: Episodes played side by side.
     """
@@ -59,23 +237,16 @@ class SwitchFunction:
         self.steps = np.zeros(self.n_envs, dtype=np.int64)
         # Distance measured at each env's last update (NaN before the first one), for logging.
         self.last_distance = np.full(self.n_envs, np.nan, dtype=np.float64)
-        # Set by the prompter's training rounds when switch_distance="calibrated".
-        self.calibration: SwitchCalibration | None = None
+        self.metric = switch_distance(self.config)
 
-    @staticmethod
-    def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndarray, reduction: str) -> np.ndarray:
-        """
-        The calibrated distance: RMS over features of ``(predicted - real) / feature_scale``, reduced over agents.
+    @property
+    def calibration(self) -> SwitchCalibration | None:
+        """The calibration of :attr:`metric` (set by the prompter's training rounds with the calibrated distance)."""
+        return self.metric.calibration
 
-        :param predicted: ``[..., n_agents, obs_dim]`` predicted observations.
-        :param real: Real observations of the same shape.
-        :param feature_scale: ``[obs_dim]`` positive scales.
-        :param reduction: ``"max"`` or ``"mean"`` over agents.
-        :return: ``[...]`` errors.
-        """
-        scaled = (np.asarray(predicted, dtype=np.float64) - np.asarray(real, dtype=np.float64)) / feature_scale
-        per_agent = np.sqrt(np.mean(scaled**2, axis=-1))
-        return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
+    @calibration.setter
+    def calibration(self, calibration: SwitchCalibration | None) -> None:
+        self.metric.calibration = calibration
 
     @property
     def prompted_steps(self) -> np.ndarray:
@@ -104,35 +275,6 @@ class SwitchFunction:
             # Eq. 12; steps past the episode limit keep the final threshold instead of going negative.
             out = 1.0 - np.exp(-(cfg.switch_d_end - d_delta * np.minimum(steps, self.episode_limit)))
         return float(out) if out.ndim == 0 else out
-
-    @staticmethod
-    def distance(predicted: np.ndarray, real: np.ndarray, reduction: str = "max") -> np.ndarray:
-        """
-        Cosine distance ``1 - cos`` between predicted and real observations, per env over its agents.
-
-        A pair of zero vectors is at distance 0; a zero vector against a non-zero one at distance 1.
-
-        :param predicted: ``[n_envs, n_agents, obs_dim]`` predicted observations.
-        :param real: Real observations of the same shape.
-        :param reduction: ``"max"`` (the largest agent distance) or ``"mean"`` over agents.
-        :return: ``[n_envs]`` distances in ``[0, 2]``.
-        """
-        if reduction not in SWITCH_REDUCTIONS:
-            valid = list(SWITCH_REDUCTIONS)
-            raise ValueError(f"SwitchFunction.distance reduction must be one of {valid}, got {reduction!r}")
-        predicted = np.asarray(predicted, dtype=np.float64)
-        real = np.asarray(real, dtype=np.float64)
-        if predicted.ndim != 3 or predicted.shape != real.shape:
-            raise ValueError(
-                "SwitchFunction.distance needs predicted and real observations of the same shape "
-                f"[n_envs, n_agents, obs_dim], got {predicted.shape} and {real.shape}"
-            )
-        norms = np.linalg.norm(predicted, axis=-1) * np.linalg.norm(real, axis=-1)
-        dots = np.einsum("ead,ead->ea", predicted, real)
-        cosine = np.clip(np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0), -1.0, 1.0)
-        both_zero = ~predicted.any(axis=-1) & ~real.any(axis=-1)
-        per_agent = np.where(both_zero, 0.0, 1.0 - cosine)
-        return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
 
     def reset(self, env_mask: np.ndarray | None = None) -> None:
         """
@@ -165,15 +307,8 @@ class SwitchFunction:
                 f"SwitchFunction.update needs observations of shape [n_envs={self.n_envs}, n_agents, obs_dim], "
                 f"got {predicted.shape}"
             )
-        reduction = self.config.switch_agent_reduction
         next_step = self.steps + 1
-        threshold: float | np.ndarray
-        if self.config.switch_distance == "calibrated" and self.calibration is not None:
-            distance = self.scaled_error(predicted, real, self.calibration.feature_scale, reduction)
-            threshold = self.calibration.threshold
-        else:
-            distance = self.distance(predicted, real, reduction)
-            threshold = self.threshold(next_step)
+        distance, threshold = self.metric.measure(predicted, real, self.threshold(next_step))
         self.last_distance = distance
         failed = self.in_control & (distance > threshold)
         self.in_control[failed] = False
