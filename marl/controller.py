@@ -15,7 +15,8 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_ctx.common.action_masks import is_available, nth_available
+from sb3_ctx.common.action_masks import is_available
+from sb3_ctx.common.exploration import GeneratorDraws, epsilon_greedy
 from sb3_ctx.common.networks import RecurrentQNetwork
 
 
@@ -151,7 +152,7 @@ class MultiAgentController:
 
         :param q_values: ``[n_envs, n_agents, n_actions]``.
         :param epsilon: Exploration rate in ``[0, 1]``.
-        :param rng: Source of the exploration noise.
+        :param rng: Source of the exploration noise (one draw per step for the coins and the random actions).
         :param exploration_actions: Optional ``[n_envs, n_agents]`` actions that an exploring agent takes instead
             of the uniform one where they are ``>= 0`` (the predictor's, ``prompt_style="explore"``); the same
             random numbers are drawn either way.
@@ -169,16 +170,8 @@ class MultiAgentController:
                 greedy_actions = np.where(is_available(avail, greedy_actions), greedy_actions, -1)
             if exploration_actions is not None:
                 exploration_actions = np.where(is_available(avail, exploration_actions), exploration_actions, -1)
-        actions = q_values.argmax(axis=-1)
-        if greedy_actions is not None:
-            actions = np.where(greedy_actions >= 0, greedy_actions, actions)
-        if epsilon > 0.0:
-            # One draw serves both the explore coin and the random action.
-            coin, pick = rng.random((2, *actions.shape))
-            random_actions = (pick * self.n_actions).astype(np.int64) if avail is None else nth_available(avail, pick)
-            if exploration_actions is not None:
-                random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
-            actions = np.where(coin < epsilon, random_actions, actions)
+        draws = GeneratorDraws(rng, self.n_actions, avail)
+        actions = epsilon_greedy(q_values.argmax(axis=-1), epsilon, draws, greedy_actions, exploration_actions)
         return actions.astype(np.int64, copy=False)
 
     # ---- learning, whole episodes -------------------------------------------------------------------

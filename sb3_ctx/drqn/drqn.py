@@ -25,6 +25,7 @@ from stable_baselines3.common.utils import LinearSchedule, polyak_update
 from torch.nn import functional as F
 
 from sb3_ctx.common.episode_storage import EpisodeStorage
+from sb3_ctx.common.exploration import GlobalDraws, epsilon_greedy
 from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.networks import RecurrentQNetwork
 from sb3_ctx.common.resume import ResumableTraining
@@ -323,21 +324,22 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         return result
 
     def _explore(
-        self, actions: np.ndarray, epsilon: float, exploration_actions: np.ndarray | None = None
+        self,
+        actions: np.ndarray,
+        epsilon: float,
+        exploration_actions: np.ndarray | None = None,
+        greedy_actions: np.ndarray | None = None,
     ) -> np.ndarray:
         """
-        Replace each action by a uniformly random one with probability ``epsilon`` (epsilon-greedy).
+        Epsilon-greedy on top of ``actions``, drawn from numpy's global stream (SB3's).
 
         :param exploration_actions: Optional actions an exploring env takes instead of the uniform one where
             they are ``>= 0`` (PromptedDRQN's ``prompt_style="explore"``); the same random numbers are drawn.
+        :param greedy_actions: Optional actions that replace ``actions`` where they are ``>= 0``
+            (PromptedDRQN's ``prompt_style="greedy"``); exploration still applies on top.
         """
-        random_rows = np.random.rand(*actions.shape) < epsilon
-        if not np.any(random_rows):
-            return actions
-        random_actions = self.action_space.start + np.random.randint(self.action_space.n, size=actions.shape)
-        if exploration_actions is not None:
-            random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
-        return np.where(random_rows, random_actions, actions)
+        draws = GlobalDraws(self.action_space.n, self.action_space.start)  # type: ignore[attr-defined]
+        return epsilon_greedy(actions, epsilon, draws, greedy_actions, exploration_actions)
 
     def _epsilon_greedy(
         self,
@@ -350,18 +352,15 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
 
         :param learning_starts: Steps of pure random actions (epsilon = 1) before learning starts.
         :param exploration_actions: See :meth:`_explore`.
-        :param greedy_actions: Optional actions that replace the greedy one where they are ``>= 0``
-            (PromptedDRQN's ``prompt_style="greedy"``); exploration still applies on top.
+        :param greedy_actions: See :meth:`_explore`.
         """
         greedy, self._rollout_state = self.policy.predict(
             self._last_obs,  # type: ignore[arg-type]
             self._rollout_state,
             self._last_episode_starts,
         )
-        if greedy_actions is not None:
-            greedy = np.where(greedy_actions >= 0, greedy_actions, greedy)
         epsilon = 1.0 if self.num_timesteps < learning_starts else self.exploration_rate
-        return self._explore(greedy, epsilon, exploration_actions)
+        return self._explore(greedy, epsilon, exploration_actions, greedy_actions)
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
