@@ -1,0 +1,86 @@
+"""
+Training-episode diagnostics of the prompting-pays screen, read from each run's last replay buffer (kept with
+``marl bench --keep-replays``; the buffers themselves are not committed).
+
+For every run: the share of training episodes that reach a reward (team return > 0) and their mean return, split
+into episodes on which the predictor chose at least one action ("prompted") and the others ("own"), and both
+together ("any"), per 5k-step window of the run. With ``prompt_data: separate`` the two kinds live in two buffers,
+so their windows are each buffer's own step count, not the run's (only the "all" rows are comparable there).
+The 5000 episodes of buffer capacity hold every episode of a 25k-step run.
+
+    python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-screen
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+WINDOW = 5000
+BUDGET = 25000
+PRIOR = "prior_"
+
+
+def episodes(archive: dict[str, np.ndarray], prefix: str = "") -> list[tuple[int, float, bool]]:
+    """:return: ``(steps so far at its end, return, prompted)`` of every stored episode, in storage order."""
+    if prefix + "lengths" not in archive:
+        return []
+    lengths = archive[prefix + "lengths"]
+    rewards, prompted = archive[prefix + "rewards"], archive[prefix + "prompted"]
+    ends = np.cumsum(lengths)
+    return [
+        (int(ends[i]), float(rewards[i, : lengths[i]].sum()), bool(prompted[i, : lengths[i]].any()))
+        for i in range(len(lengths))
+    ]
+
+
+def summarise(rows: list[tuple[int, float, bool]]) -> dict[str, dict[str, float]]:
+    """Per 5k window and kind: episodes, share with a reward, mean return."""
+    cells: dict[str, list[float]] = defaultdict(list)
+    for end, ret, prompted in rows:
+        w = min(end - 1, BUDGET - 1) // WINDOW
+        window = f"{w * WINDOW // 1000}-{(w + 1) * WINDOW // 1000}k"
+        for kind in ("prompted" if prompted else "own", "any"):
+            cells[f"{window} {kind}"].append(ret)
+            cells[f"all {kind}"].append(ret)
+    return {
+        key: {"episodes": len(v), "rewarded_share": float(np.mean(np.array(v) > 0)), "mean_return": float(np.mean(v))}
+        for key, v in sorted(cells.items())
+    }
+
+
+def main(results: Path) -> None:
+    out: dict[str, dict] = {}
+    for buffer in sorted(results.glob("raw/**/checkpoints/rl_model_replay_buffer_25000_steps.pkl")):
+        run = str(buffer.parent.parent.parent.relative_to(results / "raw"))
+        with np.load(buffer) as data:
+            archive = {name: data[name] for name in data.files}
+        rows = episodes(archive) + episodes(archive, PRIOR)
+        out[run] = summarise(rows)
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for run, cells in out.items():
+        groups[re.sub(r"/seed\d+/.*", "", run)].append(cells)
+    means = {
+        group: {
+            key: {
+                "seeds": len([c for c in runs if key in c]),
+                "rewarded_share": float(np.mean([c[key]["rewarded_share"] for c in runs if key in c])),
+                "mean_return": float(np.mean([c[key]["mean_return"] for c in runs if key in c])),
+                "episodes": float(np.mean([c[key]["episodes"] for c in runs if key in c])),
+            }
+            for key in sorted({k for c in runs for k in c})
+        }
+        for group, runs in groups.items()
+    }
+    path = results / "episode_diagnostics.json"
+    path.write_text(json.dumps({"seed_means": means, "runs": out}, indent=1) + "\n")
+    print(f"{len(out)} runs in {len(means)} groups -> {path}")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
