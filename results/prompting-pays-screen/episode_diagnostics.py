@@ -26,32 +26,46 @@ BUDGET = 25000
 PRIOR = "prior_"
 
 
-def episodes(archive: dict[str, np.ndarray], prefix: str = "") -> list[tuple[int, float, bool]]:
-    """:return: ``(steps so far at its end, return, prompted)`` of every stored episode, in storage order."""
+def episodes(archive: dict[str, np.ndarray], prefix: str = "") -> list[tuple[int, float, bool, float]]:
+    """
+    :return: ``(steps so far at its end, return, prompted, share of its agent-steps whose action the predictor
+        chose)`` of every stored episode, in storage order.
+    """
     if prefix + "lengths" not in archive:
         return []
     lengths = archive[prefix + "lengths"]
     rewards, prompted = archive[prefix + "rewards"], archive[prefix + "prompted"]
     ends = np.cumsum(lengths)
     return [
-        (int(ends[i]), float(rewards[i, : lengths[i]].sum()), bool(prompted[i, : lengths[i]].any()))
+        (
+            int(ends[i]),
+            float(rewards[i, : lengths[i]].sum()),
+            bool(prompted[i, : lengths[i]].any()),
+            float(prompted[i, : lengths[i]].mean()),
+        )
         for i in range(len(lengths))
     ]
 
 
-def summarise(rows: list[tuple[int, float, bool]]) -> dict[str, dict[str, float]]:
-    """Per 5k window and kind: episodes, share with a reward, mean return."""
-    cells: dict[str, list[float]] = defaultdict(list)
-    for end, ret, prompted in rows:
+def summarise(rows: list[tuple[int, float, bool, float]]) -> dict[str, dict[str, float]]:
+    """Per 5k window and kind: episodes, share with a reward, mean return, share of predictor-chosen actions."""
+    cells: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for end, ret, prompted, chosen in rows:
         w = min(end - 1, BUDGET - 1) // WINDOW
         window = f"{w * WINDOW // 1000}-{(w + 1) * WINDOW // 1000}k"
         for kind in ("prompted" if prompted else "own", "any"):
-            cells[f"{window} {kind}"].append(ret)
-            cells[f"all {kind}"].append(ret)
-    return {
-        key: {"episodes": len(v), "rewarded_share": float(np.mean(np.array(v) > 0)), "mean_return": float(np.mean(v))}
-        for key, v in sorted(cells.items())
-    }
+            cells[f"{window} {kind}"].append((ret, chosen))
+            cells[f"all {kind}"].append((ret, chosen))
+    summary = {}
+    for key, values in sorted(cells.items()):
+        returns, chosen = np.array(values).T
+        summary[key] = {
+            "episodes": len(values),
+            "rewarded_share": float(np.mean(returns > 0)),
+            "mean_return": float(np.mean(returns)),
+            "predictor_action_share": float(np.mean(chosen)),
+        }
+    return summary
 
 
 def main(results: Path) -> None:
@@ -72,6 +86,7 @@ def main(results: Path) -> None:
                 "rewarded_share": float(np.mean([c[key]["rewarded_share"] for c in runs if key in c])),
                 "mean_return": float(np.mean([c[key]["mean_return"] for c in runs if key in c])),
                 "episodes": float(np.mean([c[key]["episodes"] for c in runs if key in c])),
+                "predictor_action_share": float(np.mean([c[key]["predictor_action_share"] for c in runs if key in c])),
             }
             for key in sorted({k for c in runs for k in c})
         }
