@@ -27,22 +27,30 @@ def constant_q_controller(q_per_action: list[float]) -> MultiAgentController:
     return controller
 
 
-def hand_batch() -> EpisodeBatch:
-    """Episode 0: 3 steps, cut by the time limit. Episode 1: 2 steps, then a terminal state (padded to 3)."""
-    storage = EpisodeStorage(capacity=4, max_length=3, n_agents=N_AGENTS, obs_dim=OBS_DIM, state_dim=N_AGENTS * OBS_DIM)
+def episode_batch(episodes: list[tuple[int, list[float] | None, bool]], max_length: int) -> EpisodeBatch:
+    """
+    A padded batch of random episodes, one per ``(length, rewards, terminated)``; rewards ``None`` are drawn
+    (after the episode's observations and actions) from the same generator.
+    """
+    storage = EpisodeStorage(
+        capacity=4, max_length=max_length, n_agents=N_AGENTS, obs_dim=OBS_DIM, state_dim=N_AGENTS * OBS_DIM
+    )
     rng = np.random.default_rng(0)
-    for length, rewards, terminated in ((3, [1.0, 2.0, 3.0], False), (2, [-1.0, 4.0], True)):
+    for length, rewards, terminated in episodes:
         obs = rng.normal(size=(length + 1, N_AGENTS, OBS_DIM))
+        actions = rng.integers(0, N_ACTIONS, size=(length, N_AGENTS))
+        drawn = rng.normal(size=length) if rewards is None else np.array(rewards)
         storage.add(
             Trajectory(
-                obs=obs,
-                state=obs.reshape(length + 1, -1),
-                actions=rng.integers(0, N_ACTIONS, size=(length, N_AGENTS)),
-                rewards=np.array(rewards),
-                terminated=terminated,
+                obs=obs, state=obs.reshape(length + 1, -1), actions=actions, rewards=drawn, terminated=terminated
             )
         )
-    return storage.batch(np.array([0, 1]))
+    return storage.batch(np.arange(len(episodes)))
+
+
+def hand_batch() -> EpisodeBatch:
+    """Episode 0: 3 steps, cut by the time limit. Episode 1: 2 steps, then a terminal state (padded to 3)."""
+    return episode_batch([(3, [1.0, 2.0, 3.0], False), (2, [-1.0, 4.0], True)], max_length=3)
 
 
 # ---- mixers ------------------------------------------------------------------------------------------

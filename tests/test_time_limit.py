@@ -12,10 +12,10 @@ from marl.experiment import parse_params, run_hyperparameters
 from marl.learners import QLearner, episode_ends
 from marl.modules import VDNMixer
 from marl.zoo_config import default_conf_path
-from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage
+from sb3_ctx.common.episode_storage import EpisodeBatch
 from sb3_ctx.drqn import DRQN
-from sb3_ctx.prompting.trajectory import Trajectory
 from tests.test_drqn import CountingEnv, add_episode
+from tests.test_marl_learners import episode_batch
 
 N_AGENTS, OBS_DIM, N_ACTIONS = 2, 3, 3
 
@@ -32,20 +32,7 @@ def constant_q_learner(mixer: VDNMixer | None, time_limit_bootstrap: bool) -> QL
 
 def mixed_batch() -> EpisodeBatch:
     """Episode 0: 4 steps cut by the time limit; episode 1: terminated after 2 steps; episode 2: cut after 3."""
-    storage = EpisodeStorage(capacity=4, max_length=4, n_agents=N_AGENTS, obs_dim=OBS_DIM, state_dim=N_AGENTS * OBS_DIM)
-    rng = np.random.default_rng(0)
-    for length, terminated in ((4, False), (2, True), (3, False)):
-        obs = rng.normal(size=(length + 1, N_AGENTS, OBS_DIM))
-        storage.add(
-            Trajectory(
-                obs=obs,
-                state=obs.reshape(length + 1, -1),
-                actions=rng.integers(0, N_ACTIONS, size=(length, N_AGENTS)),
-                rewards=rng.normal(size=length),
-                terminated=terminated,
-            )
-        )
-    return storage.batch(np.arange(3))
+    return episode_batch([(4, None, False), (2, None, True), (3, None, False)], max_length=4)
 
 
 def test_episode_ends_marks_the_last_real_step():
