@@ -150,6 +150,7 @@ class MultiAgentEntry(AlgorithmEntry):
     def keywords(self) -> Callable[..., None]:
         # QMIX takes the base class's arguments through **kwargs, which inspect.signature alone cannot see.
         names = []
+        defaults: dict[str, Any] = {}
         for klass in reversed(self.algorithm.__mro__):
             init = vars(klass).get("__init__")
             if klass is object or init is None:
@@ -157,7 +158,9 @@ class MultiAgentEntry(AlgorithmEntry):
             for parameter in list(inspect.signature(init).parameters.values())[1:]:
                 if parameter.kind in (parameter.POSITIONAL_OR_KEYWORD, parameter.KEYWORD_ONLY):
                     names.append(parameter.name)
-        return keyword_stand_in(names)
+                    if parameter.default is not parameter.empty:
+                        defaults[parameter.name] = parameter.default
+        return keyword_stand_in(names, defaults)
 
     def check_env(self, env: str) -> None:
         parse_task_id(env)

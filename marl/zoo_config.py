@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -109,20 +109,25 @@ def valid_hyperparameters(constructor: Callable[..., Any], excluded: tuple[str, 
     return names
 
 
-def keyword_stand_in(names: Iterable[str]) -> Callable[..., None]:
+def keyword_stand_in(names: Iterable[str], defaults: Mapping[str, Any] | None = None) -> Callable[..., None]:
     """
     A stand-in constructor for :func:`resolve_hyperparameters` that accepts exactly ``names`` as keyword arguments
     (for a class whose signature does not show them all, or a run that takes settings beside them).
 
     :param names: The valid keys, in the order error messages list them.
+    :param defaults: The default value of those keys that have one (shown in the stand-in's signature).
     :return: A callable with that signature.
     """
+    defaults = defaults or {}
 
     def keywords(**kwargs: Any) -> None:
         """Accepts the listed keyword arguments."""
 
     keywords.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
-        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY) for name in dict.fromkeys(names)]
+        [
+            inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=defaults.get(name, inspect.Parameter.empty))
+            for name in dict.fromkeys(names)
+        ]
     )
     return keywords
 

@@ -73,6 +73,27 @@ def test_quick_profile_expands_to_its_grid_and_shares_default_ablation_runs():
         assert [r.prompt for r in runs] == ["none", "tree", "pool"]
 
 
+def test_an_ablation_spelling_out_a_constructor_default_reuses_the_main_grid_runs():
+    ablation = {"algo": "qmix", "prompt": "none", "task": "spread-3", "seeds": [0, 1]}
+    profile = _profile(
+        prompts=["none"],
+        ablations={
+            "norm": {**ablation, "title": "t", "param": "layer_norm", "values": [False, True]},
+            "bootstrap": {**ablation, "title": "t", "param": "time_limit_bootstrap", "values": [True]},
+        },
+    )
+    plan = expand(profile)
+    main_runs = ["qmix/spread-3/seed0", "qmix/spread-3/seed1"]
+    # layer_norm and time_limit_bootstrap are in no zoo config: their defaults are the constructor's.
+    assert dict(plan.ablations["norm"])[False] == main_runs
+    assert dict(plan.ablations["bootstrap"])[True] == main_runs
+    assert dict(plan.ablations["norm"])[True] == [
+        "qmix/spread-3/layer_norm=true/seed0",
+        "qmix/spread-3/layer_norm=true/seed1",
+    ]
+    assert len(plan.runs) == 4
+
+
 def test_paper_profile_has_five_seeds_and_the_full_budget():
     plan = expand(load_profile("paper"))
     assert len(plan.runs) == 3 * 2 * 3 * 5 + (5 + 4 + 1 + 1) * 5 + 3 * 5

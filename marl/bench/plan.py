@@ -6,6 +6,7 @@ each run with the ``marl train`` arguments that start it and its folder under ``
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import os
 from collections.abc import Sequence
@@ -189,6 +190,18 @@ def resolved_hyperparameters(
     return hyperparameters
 
 
+def effective_hyperparameters(hyperparameters: dict[str, Any], algo: str) -> dict[str, Any]:
+    """:return: ``hyperparameters`` with the constructor's defaults filled in, so that a variant that only spells
+    out a default compares equal to the run that leaves it out."""
+    stand_in = ALGOS[algo].keywords()
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(stand_in).parameters.items()
+        if parameter.default is not parameter.empty
+    }
+    return {**defaults, **hyperparameters}
+
+
 @functools.cache
 def zoo_env_backend(algo: str, task: str, conf: str = "") -> str:
     """:return: The ``env_backend`` that ``marl train --algo algo --env task`` uses without ``--params``."""
@@ -247,7 +260,9 @@ def expand(profile: Profile) -> Plan:
             extra = ((ablation.param, value),)
             try:
                 variant = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common + extra, conf)
-                same = variant == base
+                same = effective_hyperparameters(variant, ablation.algo) == effective_hyperparameters(
+                    base, ablation.algo
+                )
             except ValueError as error:
                 raise ValueError(f"ablation {ablation.name!r}, {ablation.param}={value!r}: {error}") from error
             slug = "" if same else f"{ablation.param}={format_param_value(value)}"
