@@ -332,6 +332,11 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self._custom_logger = True
 
     @property
+    def episode_storages(self) -> tuple[EpisodeStorage, ...]:
+        """The buffers the prompting lifecycle reads: the learner's own, then the prompted episodes' (if any)."""
+        return (self.episode_storage,) if self.prior_storage is None else (self.episode_storage, self.prior_storage)
+
+    @property
     def replay_buffer(self) -> EpisodeStorage:
         """The episode replay buffer (what SB3's ``CheckpointCallback`` looks for)."""
         return self.episode_storage

@@ -147,6 +147,22 @@ class MultiAgentController:
         """
         Epsilon-greedy per agent: a uniformly random action with probability ``epsilon``, else the greedy one.
 
+        :return: Actions ``[n_envs, n_agents]`` (int64); :meth:`select_guided_actions` takes the same arguments.
+        """
+        return self.select_guided_actions(q_values, epsilon, rng, exploration_actions, greedy_actions, avail_actions)[0]
+
+    def select_guided_actions(
+        self,
+        q_values: np.ndarray,
+        epsilon: float,
+        rng: np.random.Generator,
+        exploration_actions: np.ndarray | None = None,
+        greedy_actions: np.ndarray | None = None,
+        avail_actions: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Epsilon-greedy per agent, as :meth:`select_actions`, also telling where a guiding action was taken.
+
         With ``avail_actions``, both are among the available actions only, and a guiding action that is not
         available is ignored (the agent's own choice stands); all-ones masks change nothing, not even the draws.
 
@@ -159,7 +175,8 @@ class MultiAgentController:
         :param greedy_actions: Optional ``[n_envs, n_agents]`` actions that replace the greedy one where they are
             ``>= 0`` (the predictor's, ``prompt_style="greedy"``); exploration still applies on top.
         :param avail_actions: Optional ``[n_envs, n_agents, n_actions]`` masks (1: available; at least one per agent).
-        :return: Actions ``[n_envs, n_agents]`` (int64).
+        :return: Actions ``[n_envs, n_agents]`` (int64) and booleans of that shape: where the action is a guiding
+            one that the selection took (not a random or greedy one that happens to equal it).
         """
         avail = None if avail_actions is None or avail_actions.all() else avail_actions.astype(bool)
         if avail is not None:
@@ -171,8 +188,8 @@ class MultiAgentController:
             if exploration_actions is not None:
                 exploration_actions = np.where(is_available(avail, exploration_actions), exploration_actions, -1)
         draws = GeneratorDraws(rng, self.n_actions, avail)
-        actions = epsilon_greedy(q_values.argmax(axis=-1), epsilon, draws, greedy_actions, exploration_actions)
-        return actions.astype(np.int64, copy=False)
+        actions, guided = epsilon_greedy(q_values.argmax(axis=-1), epsilon, draws, greedy_actions, exploration_actions)
+        return actions.astype(np.int64, copy=False), guided
 
     # ---- learning, whole episodes -------------------------------------------------------------------
 

@@ -225,8 +225,8 @@ class ParallelRunner:
         if self.prompter is None:
             return self.controller.select_actions(q_values, epsilon, rng, avail_actions=avail), None
 
-        def select(**hooks: np.ndarray) -> np.ndarray:
-            return self.controller.select_actions(q_values, epsilon, rng, **hooks, avail_actions=avail)
+        def select(**hooks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return self.controller.select_guided_actions(q_values, epsilon, rng, **hooks, avail_actions=avail)
 
         return prompt_style(self.prompter.prompt_style).choose(self.prompter, self.obs, select, avail)
 

@@ -259,7 +259,7 @@ def test_ctrl_c_stops_a_run_at_a_checkpoint_and_the_next_invocation_resumes_it(t
 
 def _train_commands(folder: Path) -> list[str]:
     """:return: The ``marl train`` command lines in a run's ``train.log``, one per process."""
-    return [line for line in (folder.parent.parent / LOG_FILE).read_text().splitlines() if " pid " in line]
+    return [line for line in (folder / LOG_FILE).read_text().splitlines() if " pid " in line]
 
 
 def _ray_run_at_its_first_checkpoint(results: Path) -> tuple[subprocess.Popen[str], Path, int]:

@@ -123,14 +123,19 @@ def test_drqn_training_state_keeps_the_unfinished_episodes(tmp_path):
 
 def test_mct2_callback_state_is_what_it_resumes_from():
     callback = MCT2Callback()
-    callback._builds, callback._seen_episodes = 3, 17
+    callback._builds, callback._seen_episodes = 3, [17, 4]
     callback._ratios.extend([0.5, 1.0])
     state = callback.state_dict()
     callback._ratios.append(0.0)  # the state is a copy
     resumed = MCT2Callback(state=_pickled(state))
     resumed._on_training_start()  # restores instead of starting anew (it needs no model for that)
-    assert (resumed._builds, resumed._seen_episodes, list(resumed._ratios)) == (3, 17, [0.5, 1.0])
+    assert (resumed._builds, resumed._seen_episodes, list(resumed._ratios)) == (3, [17, 4], [0.5, 1.0])
     assert resumed._rng.random() == copy.deepcopy(state["_rng"]).random()
+    # A checkpoint from before the callback read several buffers counted the main buffer's episodes only.
+    older = MCT2Callback(state={**_pickled(state), "_seen_episodes": 17})
+    older.model = SimpleNamespace(episode_storages=(None, None))
+    older._on_training_start()
+    assert older._seen_episodes == [17, 0]
 
 
 def _checkpointing_iql(folder: Path) -> tuple[IQL, RunCheckpointCallback]:

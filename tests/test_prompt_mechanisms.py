@@ -19,6 +19,7 @@ from sb3_ctx.prompting.config import PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 from sb3_ctx.prompting.trajectory import Trajectory
 from sb3_ctx.prompting.tree import TrajectoryTree
+from tests.test_prompt_options import LoggedValues
 from tests.test_time_limit import N_ACTIONS, N_AGENTS, OBS_DIM, mixed_batch
 from tests.test_tree import make_traj
 
@@ -148,6 +149,27 @@ def test_separate_keeps_prompted_episodes_out_of_the_main_buffer(tmp_path):
     loaded.load_replay_buffer(tmp_path / "replay.pkl")
     assert (len(loaded.episode_storage), len(loaded.prior_storage)) == (len(own), len(prior))
     assert QMIX("spread-3", hidden_dim=8, prompt="pool").prior_storage is None
+
+
+def test_separate_the_tree_takes_the_prompted_buffers_episodes_and_their_returns_are_logged():
+    model = separate_model(rebuild_interval=1000)  # one build: every later episode is an insertion
+    inserted: list[Trajectory] = []
+    insert = model.prompter.insert
+    model.prompter.insert = lambda trajectory: inserted.append(trajectory) or insert(trajectory)
+    logged = LoggedValues()
+    model.learn(900, callback=logged)
+    callback = model.prompt_callback
+    prior = model.prior_storage
+    assert len(prior) > 0
+    # Every stored episode of both buffers was seen, and the prompted ones reached the pool too.
+    assert callback._seen_episodes == [model.episode_storage.n_added, prior.n_added]
+    prior_rewards = {prior.rewards[row, : prior.lengths[row]].tobytes() for row in range(len(prior))}
+    assert sum(trajectory.rewards.tobytes() in prior_rewards for trajectory in inserted) > 0
+    prompted_returns = [float(prior.rewards[row, : prior.lengths[row]].sum()) for row in range(len(prior))]
+    assert np.mean(callback._returns_by_prompting[True]) == pytest.approx(np.mean(prompted_returns[-100:]))
+    assert logged.values["prompt/prompted_return"] == pytest.approx(np.mean(prompted_returns[-100:]), abs=1e-9) or (
+        logged.values["prompt/prompted_return"] == pytest.approx(np.mean(prompted_returns[:-1][-100:]))
+    )
 
 
 def prompted_trajectory(rng: np.random.Generator, prompted: bool) -> Trajectory:

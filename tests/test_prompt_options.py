@@ -130,7 +130,8 @@ def test_prompted_drqn_explore_style_keeps_greedy_actions():
     model = PromptedDRQN("spread-1", prompt="pool", prompt_config={"prompt_style": "explore"}, seed=0)
     greedy = np.array([3] * 500)
     np.random.seed(0)
-    explored = model._explore(greedy, 0.3, exploration_actions=np.full(500, 1))
+    explored, guided = model._explore(greedy, 0.3, exploration_actions=np.full(500, 1))
+    np.testing.assert_array_equal(guided, explored == 1)
     assert set(np.unique(explored)) == {1, 3}
     assert (explored == 1).mean() == pytest.approx(0.3, abs=0.07)
 
@@ -190,10 +191,15 @@ def test_prompted_and_epsilon_greedy_episode_returns_are_logged_apart():
     logged = LoggedValues()
     model.learn(1500, callback=logged)
     storage = model.episode_storage
-    returns = storage.rewards[: len(storage)].sum(axis=1)
-    for name in ("prompt/prompted_return", "prompt/unprompted_return"):
-        assert returns.min() <= logged.values[name] <= returns.max()
-    assert logged.values["prompt/prompted_return"] != logged.values["prompt/unprompted_return"]
+    size = len(storage)
+    returns = storage.rewards[:size].astype(np.float64).sum(axis=1)
+    prompted = storage.prompted[:size].any(axis=(1, 2))
+    assert 0 < prompted.sum() < size
+    # The figures are the stored episodes' own, split by whether the predictor chose an action in them (the last
+    # episode is picked up on the step after it is stored, so it may not be in yet).
+    for name, rows in (("prompt/prompted_return", prompted), ("prompt/unprompted_return", ~prompted)):
+        means = [returns[: size - late][rows[: size - late]][-100:].mean() for late in (0, 1)]
+        assert min(abs(logged.values[name] - mean) for mean in means) < 1e-4
 
 
 # ---- calibrated switch ------------------------------------------------------------------------------
@@ -269,7 +275,7 @@ def test_guide_styles_fill_their_hook_and_mark_envs_out_of_control(style, hook):
 
     def select(**hooks):
         seen.update(hooks)
-        return np.zeros((4, 2), dtype=np.int64)
+        return np.zeros((4, 2), dtype=np.int64), hooks[hook] >= 0
 
     _, chosen = prompt_style(style).choose(prompter, np.zeros((4, 2, 3), dtype=np.float32), select)
     assert list(seen) == [hook] and seen[hook].shape == (4, 2)

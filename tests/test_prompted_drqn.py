@@ -63,6 +63,12 @@ def test_predictor_drives_part_of_training_after_warmup(prompt, tmp_path):
     # Early episodes are unprompted (warm-up); later ones are partly driven by the predictor.
     assert recorder.ratios and max(recorder.ratios) > 0.0
     assert model.replay_buffer.n_episodes >= 20  # every transition, prompted or not, reached the buffer
+    # The buffer keeps where the predictor chose: the paper's prefix, from the first step of prompted episodes.
+    storage = model.episode_storage
+    prompted = storage.prompted[: len(storage), :, 0]
+    assert prompted.any() and not prompted[:4].any()  # the warm-up episodes are the learner's
+    chosen = np.flatnonzero(prompted.any(axis=1))
+    assert prompted[chosen, 0].all()
 
 
 def test_keyword_construction_and_bad_prompt():

@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_ctx.common.episode_storage import EpisodeStorage
-from sb3_ctx.prompting.bridge import random_trajectories, top_trajectories, trajectories_at
+from sb3_ctx.prompting.bridge import joined_episodes, random_trajectories, top_trajectories, trajectories_at
 from sb3_ctx.prompting.prompter import ContextualPrompter
 
 
@@ -21,17 +21,18 @@ class MCT2Callback(BaseCallback):
     ``predictor_train_interval`` steps, and rebuild every ``rebuild_interval`` episodes.
 
     The learner installs it itself; it composes with user callbacks through ``CallbackList``. It reads
-    ``model.prompter`` (a :class:`ContextualPrompter`) and ``model.episode_storage`` (the replay
-    buffer's :class:`EpisodeStorage`); episodes are picked up the step after they are stored.
+    ``model.prompter`` (a :class:`ContextualPrompter`) and ``model.episode_storages`` (the replay buffer's
+    :class:`EpisodeStorage` and, with ``prompt_data="separate"``, the prompted episodes' own); episodes are
+    picked up the step after they are stored, from every one of those buffers.
 
     Logged: ``prompt/ratio`` (share of training steps driven by the predictor, last 100 episodes),
     ``prompt/relay_step``, ``prompt/tree_nodes`` and ``prompt/tree_depth`` (trajectories kept and
     their longest length for the pool), ``prompt/expansions``,
     ``prompt/builds``, ``prompt/predictor_acc``, ``prompt/predictor_obs_mse``, ``prompt/predictor_loss``,
     ``prompt/switch_threshold`` (the calibrated switch's), and
-    the mean undiscounted return of the last 100 training episodes that started under the predictor
-    (``prompt/prompted_return``) and of those that did not (``prompt/unprompted_return``: the warm-up's,
-    and with ``prompt_share < 1`` the epsilon-greedy episodes beside the prompted ones).
+    the mean undiscounted return of the last 100 stored training episodes in which the predictor chose an action
+    (``prompt/prompted_return``) and of those in which it chose none (``prompt/unprompted_return``: the
+    warm-up's, and with ``prompt_share < 1`` the epsilon-greedy episodes beside the prompted ones).
 
     :param verbose: Verbosity level (1 prints each build).
     :param state: What :meth:`state_dict` returned at a checkpoint, to go on from there (exact resume) instead
@@ -48,7 +49,6 @@ class MCT2Callback(BaseCallback):
         "_expansions",
         "_ratios",
         "_relays",
-        "_pending_returns",
         "_returns_by_prompting",
         "_rng",
     )
@@ -64,8 +64,6 @@ class MCT2Callback(BaseCallback):
         self._expansions = 0
         self._ratios: deque[float] = deque(maxlen=100)
         self._relays: deque[float] = deque(maxlen=100)
-        # Returns of stored episodes not yet paired with their prompt figures (both arrive in finishing order).
-        self._pending_returns: deque[float] = deque()
         self._returns_by_prompting: dict[bool, deque[float]] = {True: deque(maxlen=100), False: deque(maxlen=100)}
         self._rng = np.random.default_rng()
 
@@ -74,8 +72,8 @@ class MCT2Callback(BaseCallback):
         return self.model.prompter  # type: ignore[attr-defined]
 
     @property
-    def storage(self) -> EpisodeStorage:
-        return self.model.episode_storage  # type: ignore[attr-defined]
+    def storages(self) -> tuple[EpisodeStorage, ...]:
+        return self.model.episode_storages  # type: ignore[attr-defined]
 
     @property
     def prompted_ratio(self) -> float | None:
@@ -83,7 +81,7 @@ class MCT2Callback(BaseCallback):
         return float(np.mean(self._ratios)) if self._ratios else None
 
     def _init_callback(self) -> None:
-        for name in ("prompter", "episode_storage"):
+        for name in ("prompter", "episode_storages"):
             if getattr(self.model, name, None) is None:
                 raise TypeError(f"MCT2Callback needs a model with a `{name}`; {type(self.model).__name__} has none")
         self._rng = np.random.default_rng(self.prompter.seed)
@@ -97,9 +95,11 @@ class MCT2Callback(BaseCallback):
             for name in self.STATE_ATTRIBUTES:
                 setattr(self, name, copy.deepcopy(self._resume_state[name]))
             self._resume_state = None
+            if isinstance(self._seen_episodes, int):  # a checkpoint from before the callback read several buffers
+                self._seen_episodes = [self._seen_episodes] + [0] * (len(self.storages) - 1)
             return
         # Episodes already stored (a resumed run) count as warm-up and are not inserted again.
-        self._seen_episodes = self.storage.n_added
+        self._seen_episodes = [storage.n_added for storage in self.storages]
         self._last_train_step = self.num_timesteps
         if self._build_due():
             self._build()
@@ -119,31 +119,35 @@ class MCT2Callback(BaseCallback):
         config = self.prompter.config
         if self.prompter.routes.is_built:
             return self._episodes_since_build >= config.rebuild_interval
-        return self.storage.n_added >= config.warmup_episodes and len(self.storage) > 0
+        added = sum(storage.n_added for storage in self.storages)
+        return added >= config.warmup_episodes and any(len(storage) > 0 for storage in self.storages)
 
     def _insert_new_episodes(self) -> None:
-        rows = self.storage.newest_indices(self._seen_episodes)
-        self._seen_episodes = self.storage.n_added
-        self._pending_returns.extend(
-            float(self.storage.rewards[row, : self.storage.lengths[row]].sum()) for row in rows
-        )
-        if not self.prompter.routes.is_built or len(rows) == 0:
-            return
-        for trajectory in trajectories_at(self.storage, rows):
-            self._expansions += int(self.prompter.insert(trajectory).expanded)
-        self._episodes_since_build += len(rows)
+        for index, storage in enumerate(self.storages):
+            rows = storage.newest_indices(self._seen_episodes[index])
+            self._seen_episodes[index] = storage.n_added
+            for row in rows:
+                steps = storage.lengths[row]
+                prompted = bool(storage.prompted[row, :steps].any())
+                self._returns_by_prompting[prompted].append(float(storage.rewards[row, :steps].sum()))
+            if not self.prompter.routes.is_built or len(rows) == 0:
+                continue
+            for trajectory in trajectories_at(storage, rows):
+                self._expansions += int(self.prompter.insert(trajectory).expanded)
+            self._episodes_since_build += len(rows)
 
     def _build(self) -> None:
         config = self.prompter.config
+        episodes = joined_episodes(self.storages)
         best = top_trajectories(
-            self.storage,
+            episodes,
             config.build_trajectories,
             config.gamma,
             ranking=config.route_ranking,
             n_clusters=config.n_clusters,
             seed=self.prompter.seed,
         )
-        sample = random_trajectories(self.storage, config.cluster_trajectories, self._rng)
+        sample = random_trajectories(episodes, config.cluster_trajectories, self._rng)
         self.prompter.build(best, sample)
         self._builds += 1
         self._episodes_since_build = 0
@@ -170,8 +174,6 @@ class MCT2Callback(BaseCallback):
             self._ratios.append(episode.prompted_steps / episode.length)
             if episode.prompted:
                 self._relays.append(episode.relay_step)
-            if self._pending_returns:
-                self._returns_by_prompting[episode.prompted].append(self._pending_returns.popleft())
         for prompted, name in ((True, "prompt/prompted_return"), (False, "prompt/unprompted_return")):
             if self._returns_by_prompting[prompted]:
                 self.logger.record(name, float(np.mean(self._returns_by_prompting[prompted])))

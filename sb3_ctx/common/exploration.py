@@ -90,7 +90,7 @@ def epsilon_greedy(
     draws: ExplorationDraws,
     greedy_actions: np.ndarray | None = None,
     exploration_actions: np.ndarray | None = None,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """
     Each action is a random one with probability ``epsilon``, else the greedy one.
 
@@ -101,13 +101,17 @@ def epsilon_greedy(
         (the predictor's, ``prompt_style="greedy"``); exploration still applies on top.
     :param exploration_actions: Optional actions that an exploring action takes instead of the random one where
         they are ``>= 0`` (the predictor's, ``prompt_style="explore"``); the same random numbers are drawn.
-    :return: The actions.
+    :return: The actions, and booleans of their shape: where the action is a hook's (a greedy hook's where the
+        action did not explore, an exploration hook's where it did), not where another choice happens to equal it.
     """
     actions = greedy if greedy_actions is None else np.where(greedy_actions >= 0, greedy_actions, greedy)
     explores = draws.explores(actions.shape, epsilon)
+    guided = np.zeros(actions.shape, dtype=bool) if greedy_actions is None else (greedy_actions >= 0) & ~explores
     if not explores.any():
-        return actions
+        return actions, guided
     random_actions = draws.random_actions(actions.shape)
     if exploration_actions is not None:
-        random_actions = np.where(exploration_actions >= 0, exploration_actions, random_actions)
-    return np.where(explores, random_actions, actions)
+        explored_guide = explores & (exploration_actions >= 0)
+        random_actions = np.where(explored_guide, exploration_actions, random_actions)
+        guided = guided | explored_guide
+    return np.where(explores, random_actions, actions), guided

@@ -116,6 +116,20 @@ class EpisodeSequenceBuffer(BaseBuffer):
         self._pending_actions = np.zeros((self.n_envs, self.max_episode_length), dtype=np.int64)
         self._pending_rewards = np.zeros((self.n_envs, self.max_episode_length), dtype=np.float32)
         self._pending_length = np.zeros(self.n_envs, dtype=np.int64)
+        self._reset_prompted_flags()
+
+    def _reset_prompted_flags(self) -> None:
+        self._pending_prompted = np.zeros((self.n_envs, self.max_episode_length), dtype=bool)
+        self._next_prompted: np.ndarray | None = None
+
+    def mark_prompted(self, prompted: np.ndarray) -> None:
+        """
+        Flag the actions of the next :meth:`add` as the contextual predictor's (stored with the episode, as the
+        multi-agent buffer's ``prompted``); without a call, that step's actions are the learner's.
+
+        :param prompted: ``[n_envs]`` booleans.
+        """
+        self._next_prompted = np.asarray(prompted, dtype=bool).reshape(self.n_envs)
 
     @property
     def unfinished_lengths(self) -> np.ndarray:
@@ -156,6 +170,8 @@ class EpisodeSequenceBuffer(BaseBuffer):
         self._pending_obs[rows, steps + 1] = np.asarray(next_obs, dtype=np.float32).reshape(self.n_envs, self.obs_dim)
         self._pending_actions[rows, steps] = np.asarray(action).reshape(self.n_envs)
         self._pending_rewards[rows, steps] = np.asarray(reward, dtype=np.float32).reshape(self.n_envs)
+        self._pending_prompted[rows, steps] = False if self._next_prompted is None else self._next_prompted
+        self._next_prompted = None
         self._pending_length += 1
         done = np.asarray(done, dtype=bool).reshape(self.n_envs)
         for env_idx in np.flatnonzero(done | (self._pending_length == self.max_episode_length)):
@@ -177,6 +193,7 @@ class EpisodeSequenceBuffer(BaseBuffer):
                 actions=self._pending_actions[env_idx, :length, None],
                 rewards=self._pending_rewards[env_idx, :length],
                 terminated=terminated,
+                prompted=self._pending_prompted[env_idx, :length, None].copy(),
             )
         )
         self._pending_length[env_idx] = 0
@@ -243,3 +260,8 @@ class EpisodeSequenceBuffer(BaseBuffer):
         state = self.__dict__.copy()
         state["_pending_length"] = np.zeros_like(self._pending_length)
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if "_pending_prompted" not in state:  # pickled before the buffer kept the predictor's steps
+            self._reset_prompted_flags()

@@ -305,6 +305,11 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         """The finished episodes of the replay buffer (what the prompting bridge reads)."""
         return self.replay_buffer.storage
 
+    @property
+    def episode_storages(self) -> tuple[EpisodeStorage, ...]:
+        """The buffers the prompting lifecycle reads: the replay buffer's episodes."""
+        return (self.episode_storage,)
+
     def _setup_learn(
         self,
         total_timesteps: int,
@@ -329,7 +334,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         epsilon: float,
         exploration_actions: np.ndarray | None = None,
         greedy_actions: np.ndarray | None = None,
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
         Epsilon-greedy on top of ``actions``, drawn from numpy's global stream (SB3's).
 
@@ -337,6 +342,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
             they are ``>= 0`` (PromptedDRQN's ``prompt_style="explore"``); the same random numbers are drawn.
         :param greedy_actions: Optional actions that replace ``actions`` where they are ``>= 0``
             (PromptedDRQN's ``prompt_style="greedy"``); exploration still applies on top.
+        :return: The actions and where they are a hook's (:func:`~sb3_ctx.common.exploration.epsilon_greedy`).
         """
         draws = GlobalDraws(self.action_space.n, self.action_space.start)  # type: ignore[attr-defined]
         return epsilon_greedy(actions, epsilon, draws, greedy_actions, exploration_actions)
@@ -346,9 +352,10 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         learning_starts: int,
         exploration_actions: np.ndarray | None = None,
         greedy_actions: np.ndarray | None = None,
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
-        Epsilon-greedy actions of the training envs; the recurrent state advances even for random actions.
+        Epsilon-greedy actions of the training envs (and where they are a hook's); the recurrent state advances
+        even for random actions.
 
         :param learning_starts: Steps of pure random actions (epsilon = 1) before learning starts.
         :param exploration_actions: See :meth:`_explore`.
@@ -373,7 +380,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         :param n_envs: Number of training envs.
         :return: The actions for the envs and for the replay buffer (the same for discrete actions).
         """
-        actions = self._epsilon_greedy(learning_starts)
+        actions, _ = self._epsilon_greedy(learning_starts)
         return actions, actions
 
     def _store_transition(
@@ -457,7 +464,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
         """
         actions, state = self.policy.predict(observation, state, episode_start)
         if not deterministic:
-            actions = self._explore(actions, self.exploration_rate)
+            actions, _ = self._explore(actions, self.exploration_rate)
         return actions, state
 
     def learn(

@@ -8,6 +8,8 @@ sequence buffer and the multi-agent episode buffer (both built on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -33,6 +35,34 @@ class EpisodeSource(Protocol):
     lengths: np.ndarray
 
     def __len__(self) -> int: ...
+
+
+@dataclass(frozen=True)
+class JoinedEpisodes:
+    """The stored episodes of several buffers of one shape, one after the other (copies of their arrays)."""
+
+    obs: np.ndarray
+    state: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    lengths: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.lengths)
+
+
+def joined_episodes(sources: Sequence[EpisodeSource]) -> EpisodeSource:
+    """
+    :param sources: Episode buffers padded to the same length (the learner's own and, with
+        ``prompt_data="separate"``, the prompted episodes' buffer).
+    :return: The one source itself, or the stored episodes of all of them as one source, in order.
+    """
+    if len(sources) == 1:
+        return sources[0]
+    names = ("obs", "state", "actions", "rewards", "terminated", "lengths")
+    arrays = {name: np.concatenate([getattr(s, name)[: len(s)] for s in sources]) for name in names}
+    return JoinedEpisodes(**arrays)
 
 
 def trajectories_at(source: EpisodeSource, rows: np.ndarray | list[int]) -> list[Trajectory]:

@@ -3,8 +3,8 @@ How the predictor's actions enter a prompted episode (``PromptConfig.prompt_styl
 used alike by the multi-agent runner and PromptedDRQN.
 
 A style gets the prompter, the current observations and the learner's epsilon-greedy selection (a callable that
-takes the optional ``exploration_actions`` / ``greedy_actions`` hooks) and returns the joint actions with, per
-agent, whether the action is the predictor's.
+takes the optional ``exploration_actions`` / ``greedy_actions`` hooks and tells where it took them) and returns the
+joint actions with, per agent, whether the action is the predictor's.
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ import numpy as np
 
 from sb3_ctx.common.action_masks import is_available
 
-#: The learner's epsilon-greedy selection ``[n_envs, n_agents]``, with the hooks of
-#: :meth:`marl.controller.MultiAgentController.select_actions` as keywords.
-Selection = Callable[..., np.ndarray]
+#: The learner's epsilon-greedy selection, with the hooks of
+#: :meth:`marl.controller.MultiAgentController.select_guided_actions` as keywords: the actions ``[n_envs, n_agents]``
+#: and where they are a hook's.
+Selection = Callable[..., tuple[np.ndarray, np.ndarray]]
 
 
 class ActingPrompter(Protocol):
@@ -56,7 +57,7 @@ class PrefixStyle(PromptStyle):
     def choose(
         self, prompter: ActingPrompter, obs: np.ndarray, select: Selection, avail: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        actions = select()
+        actions, _ = select()
         prompted, in_control = prompter.act(obs)
         chosen = np.broadcast_to(in_control[:, None], actions.shape)
         if avail is not None:
@@ -75,8 +76,7 @@ class GuideStyle(PromptStyle):
     ) -> tuple[np.ndarray, np.ndarray]:
         prompted, in_control = prompter.act(obs)
         guide = np.where(in_control[:, None], prompted, -1)
-        actions = select(**{self.hook: guide})
-        return actions, (guide >= 0) & (actions == guide)
+        return select(**{self.hook: guide})
 
 
 class ExploreStyle(GuideStyle):
