@@ -101,6 +101,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         last step of every episode terminal, as epymarl's MPE wrapper does (Pardo et al. 2018).
     :param layer_norm: LayerNorm on the agent network's hidden layers (and QMIX's hypernetworks), which bounds
         the Q-values' extrapolation (RLPD, Ball et al. 2023); off by default.
+    :param share_agent_network: One agent network for every agent, told apart by the id one-hot (pymarl's, the
+        default); ``False`` gives each agent a network of its own (epymarl's non-shared agents).
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -146,6 +148,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         gradient_steps: int = 1,
         time_limit_bootstrap: bool = True,
         layer_norm: bool = False,
+        share_agent_network: bool = True,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -180,6 +183,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             ("obs_last_action", obs_last_action),
             ("time_limit_bootstrap", time_limit_bootstrap),
             ("layer_norm", layer_norm),
+            ("share_agent_network", share_agent_network),
         ):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
@@ -216,6 +220,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.gradient_steps = gradient_steps
         self.time_limit_bootstrap = time_limit_bootstrap
         self.layer_norm = layer_norm
+        self.share_agent_network = share_agent_network
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -261,6 +266,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             obs_last_action=self.obs_last_action,
             device=self.device,
             layer_norm=self.layer_norm,
+            share_agent_network=self.share_agent_network,
         )
         self.learner = QLearner(
             self.controller,
@@ -612,6 +618,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "optim_eps": self.optim_eps,
             "time_limit_bootstrap": self.time_limit_bootstrap,
             "layer_norm": self.layer_norm,
+            "share_agent_network": self.share_agent_network,
         }
 
     def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:

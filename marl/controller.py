@@ -15,6 +15,7 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
+from marl.modules.agents import SeparateAgentNetworks
 from sb3_ctx.common.action_masks import is_available
 from sb3_ctx.common.exploration import GeneratorDraws, epsilon_greedy
 from sb3_ctx.common.networks import RecurrentQNetwork
@@ -56,6 +57,8 @@ class MultiAgentController:
     :param obs_last_action: Append the agent's previous action one-hot to the input.
     :param device: Torch device of the network.
     :param layer_norm: LayerNorm on the agent network's hidden layers (see :class:`RecurrentQNetwork`).
+    :param share_agent_network: One network for every agent (the default, pymarl's), or one per agent
+        (:class:`~marl.modules.agents.SeparateAgentNetworks`).
     """
 
     def __init__(
@@ -68,6 +71,7 @@ class MultiAgentController:
         obs_last_action: bool = True,
         device: th.device | str = "cpu",
         layer_norm: bool = False,
+        share_agent_network: bool = True,
     ) -> None:
         self.n_agents = n_agents
         self.obs_dim = obs_dim
@@ -76,7 +80,12 @@ class MultiAgentController:
         self.obs_last_action = obs_last_action
         self.device = th.device(device)
         input_dim = obs_dim + (n_actions if obs_last_action else 0) + (n_agents if obs_agent_id else 0)
-        self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim, layer_norm=layer_norm).to(self.device)
+        self.agent: RecurrentQNetwork | SeparateAgentNetworks
+        if share_agent_network:
+            self.agent = RecurrentQNetwork(input_dim, n_actions, hidden_dim, layer_norm=layer_norm)
+        else:
+            self.agent = SeparateAgentNetworks(n_agents, input_dim, n_actions, hidden_dim, layer_norm=layer_norm)
+        self.agent.to(self.device)
         # Step inputs are written in place into one preallocated array per batch size.
         self._step_inputs: dict[int, np.ndarray] = {}
         # Whole-sequence GRUs sharing the parameters of each network's GRU cell (online and target).
@@ -211,7 +220,7 @@ class MultiAgentController:
             parts.append(th.eye(self.n_agents, device=obs.device).expand(steps, batch, -1, -1))
         return th.cat(parts, dim=-1).reshape(steps, batch * self.n_agents, self.input_dim)
 
-    def unroll(self, inputs: th.Tensor, network: RecurrentQNetwork | None = None) -> th.Tensor:
+    def unroll(self, inputs: th.Tensor, network: RecurrentQNetwork | SeparateAgentNetworks | None = None) -> th.Tensor:
         """
         Q-values over whole sequences from a zero state: the same maths as stepping ``network`` one step at
         a time, computed with one ``nn.GRU`` call that shares the network's GRU-cell parameters (its
@@ -222,6 +231,9 @@ class MultiAgentController:
         :return: ``[T, rows, n_actions]``.
         """
         network = self.agent if network is None else network
+        if isinstance(network, SeparateAgentNetworks):
+            per_agent = [self.unroll(network.agent_rows(inputs, a), net) for a, net in enumerate(network.networks)]
+            return network.join(per_agent)
         gru = self._sequence_grus.get(network)
         if gru is None:
             gru = self._sequence_grus[network] = sequence_gru(network.rnn)

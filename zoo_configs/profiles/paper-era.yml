@@ -69,3 +69,36 @@ ablations:
     seeds: [0, 1, 2]
     param: hypernet_layers
     values: [1, 2]
+  # The time limit as epymarl treats it (terminal, no bootstrap; time_limit_bootstrap), on the plain rows.
+  time_limit_qmix_spread3:
+    title: QMIX on spread-3, the 25-step time limit bootstrapped (ours) or terminal (epymarl)
+    algo: qmix
+    prompt: none
+    task: spread-3
+    seeds: [0, 1, 2]
+    param: time_limit_bootstrap
+    values: [true, false]
+  time_limit_iql_spread3:
+    title: IQL on spread-3, the 25-step time limit bootstrapped (ours) or terminal (epymarl)
+    algo: iql
+    prompt: none
+    task: spread-3
+    seeds: [0, 1, 2]
+    param: time_limit_bootstrap
+    values: [true, false]
+  time_limit_qmix_reference5:
+    title: QMIX on reference-5, the 25-step time limit bootstrapped (ours) or terminal (epymarl)
+    algo: qmix
+    prompt: none
+    task: reference-5
+    seeds: [0, 1, 2]
+    param: time_limit_bootstrap
+    values: [true, false]
+  time_limit_iql_reference5:
+    title: IQL on reference-5, the 25-step time limit bootstrapped (ours) or terminal (epymarl)
+    algo: iql
+    prompt: none
+    task: reference-5
+    seeds: [0, 1, 2]
+    param: time_limit_bootstrap
+    values: [true, false]
