@@ -130,3 +130,30 @@ spread-3-fixed:
 spread-3-sparse:
   n_timesteps: 200000             # ours: as spread-3
   prompt_config: *spread          # Table 3 (Spread), as spread-3
+
+# SMAX (smax-MAP, JaxMARL's SMAC on jax; `pip install sb3-ctx[smax]`). JaxMARL = FLAIROx/JaxMARL
+# baselines/QLearning/config/alg/ql_rnn_smax.yaml (commit c793d09; "valid for iql, vdn, qmix"), as QMIX's entries
+# in zoo_configs/qmix.yml, less the mixer; their trainer updates every 128 steps of 16 envs on 32 sampled 128-step
+# sequences, ours on 32 whole episodes per n_envs finished ones, so those schedules match only roughly.
+smax-3s5z: &smax
+  n_timesteps: 500000             # as zoo_configs/qmix.yml (the paper's Fig. 9 budgets: 100k, 500k, 1.5M)
+  n_envs: 16                      # JaxMARL NUM_ENVS
+  learning_rate: 5.0e-5           # JaxMARL LR
+  batch_size: 32                  # JaxMARL BUFFER_BATCH_SIZE
+  buffer_size: 5000               # JaxMARL BUFFER_SIZE
+  gamma: 0.99                     # JaxMARL GAMMA
+  epsilon_start: 1.0              # JaxMARL EPS_START
+  epsilon_finish: 0.05            # JaxMARL EPS_FINISH
+  epsilon_anneal_time: 50000      # JaxMARL EPS_DECAY 0.1: the first 10 % of training (of n_timesteps here)
+  learning_starts: 10000          # JaxMARL LEARNING_STARTS (env steps)
+  gradient_steps: 8               # JaxMARL NUM_EPOCHS (gradient steps per update)
+  max_grad_norm: 10.0             # JaxMARL MAX_GRAD_NORM
+  hidden_dim: 512                 # JaxMARL HIDDEN_SIZE
+  target_update_interval: 400     # JaxMARL TARGET_UPDATE_INTERVAL: 10 updates of 2048 env steps; ours counts
+                                  # episodes: 20,480 steps are ~400 episodes of ~50 steps
+
+smax-3m: *smax                    # the smallest map (the tests' and a quick look's)
+smax-2s3z: *smax
+smax-3s_vs_5z: *smax
+smax-3s5z_vs_3s6z: *smax
+smax-6h_vs_8z: *smax
