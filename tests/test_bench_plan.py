@@ -104,8 +104,9 @@ def test_paper_profile_has_five_seeds_and_the_full_budget():
 def test_paper_era_profile_trains_every_multi_agent_run_with_its_own_zoo_configs(tmp_path):
     plan = expand(load_profile("paper-era"))
     # 2 algos x 3 modes x 2 tasks x 3 seeds, the preset `ours` as a fourth method (tree) for each pair, and QMIX
-    # (plain, tree) with the 2-layer hypernetwork on spread-3.
-    assert len(plan.runs) == 36 + 12 + 6
+    # (plain, tree) with the 2-layer hypernetwork on spread-3, and the plain runs with a terminal time limit.
+    assert len(plan.runs) == 36 + 12 + 6 + 12
+    assert dict(plan.ablations["time_limit_iql_reference5"])[True] == plan.methods["reference-5/iql/none"]
     assert {run.conf for run in plan.runs} == {"paper-era"}
     ours = plan.run(dict(plan.ablations["ours_iql_reference5"])["ours"][0])
     args = ours.train_args(tmp_path)
