@@ -109,21 +109,26 @@ def test_sequence_inputs_hold_observation_last_action_and_agent_id():
     assert th.equal(inputs[..., OBS_DIM + N_ACTIONS :], th.eye(N_AGENTS).expand(3, -1, -1))
 
 
-def test_acting_step_by_step_sees_what_training_unrolls():
-    controller = MultiAgentController(N_AGENTS, OBS_DIM, N_ACTIONS, hidden_dim=16)
+def step_and_unroll(controller: MultiAgentController, n_envs: int = 1) -> tuple[np.ndarray, th.Tensor]:
+    """:return: Q-values of 5 random steps acted one at a time ``[5, n_envs, n_agents, n_actions]``, and the same
+    episode's Q-values from the training unroll (with its graph)."""
     rng = np.random.default_rng(1)
-    obs = rng.normal(size=(5, 1, N_AGENTS, OBS_DIM)).astype(np.float32)
-    actions = rng.integers(0, N_ACTIONS, size=(4, 1, N_AGENTS))
-    hidden, last, stepped = controller.initial_hidden(1), np.full((1, N_AGENTS), -1), []
+    n_agents, obs_dim, n_actions = controller.n_agents, controller.obs_dim, controller.n_actions
+    obs = rng.normal(size=(5, n_envs, n_agents, obs_dim)).astype(np.float32)
+    actions = rng.integers(0, n_actions, size=(4, n_envs, n_agents))
+    hidden, last, stepped = controller.initial_hidden(n_envs), np.full((n_envs, n_agents), -1), []
     for t in range(5):
         q, hidden = controller.q_values(obs[t], last, hidden)
         stepped.append(q)
         if t < 4:
             last = actions[t]
-    with th.no_grad():
-        inputs = controller.sequence_inputs(th.from_numpy(obs), th.from_numpy(actions))
-        unrolled = controller.unroll(inputs).view(5, 1, N_AGENTS, N_ACTIONS).numpy()
-    np.testing.assert_allclose(np.stack(stepped), unrolled, rtol=1e-5, atol=1e-6)
+    inputs = controller.sequence_inputs(th.from_numpy(obs), th.from_numpy(actions))
+    return np.stack(stepped), controller.unroll(inputs).view(5, n_envs, n_agents, n_actions)
+
+
+def test_acting_step_by_step_sees_what_training_unrolls():
+    stepped, unrolled = step_and_unroll(MultiAgentController(N_AGENTS, OBS_DIM, N_ACTIONS, hidden_dim=16))
+    np.testing.assert_allclose(stepped, unrolled.detach().numpy(), rtol=1e-5, atol=1e-6)
 
 
 def test_sequence_unroll_matches_the_shared_network_and_trains_its_cell():

@@ -9,6 +9,7 @@ import torch as th
 from marl import IQL, QMIX
 from marl.controller import MultiAgentController
 from marl.modules.agents import SeparateAgentNetworks
+from tests.test_marl_learners import step_and_unroll
 
 N_AGENTS, OBS_DIM, N_ACTIONS = 3, 4, 5
 
@@ -38,20 +39,8 @@ def test_each_agents_rows_go_through_its_own_network():
 
 def test_acting_step_by_step_sees_what_training_unrolls_and_every_network_trains():
     controller = separate_controller()
-    rng = np.random.default_rng(1)
-    obs = rng.normal(size=(5, 2, N_AGENTS, OBS_DIM)).astype(np.float32)
-    actions = rng.integers(0, N_ACTIONS, size=(4, 2, N_AGENTS))
-    hidden, last, stepped = controller.initial_hidden(2), np.full((2, N_AGENTS), -1), []
-    for t in range(5):
-        q, hidden = controller.q_values(obs[t], last, hidden)
-        stepped.append(q)
-        if t < 4:
-            last = actions[t]
-    inputs = controller.sequence_inputs(th.from_numpy(obs), th.from_numpy(actions))
-    unrolled = controller.unroll(inputs)
-    np.testing.assert_allclose(
-        np.stack(stepped), unrolled.detach().view(5, 2, N_AGENTS, N_ACTIONS).numpy(), rtol=1e-5, atol=1e-6
-    )
+    stepped, unrolled = step_and_unroll(controller, n_envs=2)
+    np.testing.assert_allclose(stepped, unrolled.detach().numpy(), rtol=1e-5, atol=1e-6)
     unrolled.sum().backward()
     assert all(net.rnn.weight_hh.grad.abs().sum() > 0 for net in controller.agent.networks)
 
