@@ -149,3 +149,14 @@ def test_a_task_that_logs_a_win_rate_gets_its_figure_table_and_curve(tmp_path):
     assert tree["win_rate_curve"]["x"][-1] == 500000 and tree["win_rate_curve"]["n_runs"] == 3
     win_table = written.split("## Win rate")[1].split("## ")[0]
     assert "| spread-50 | 500k | **1.00 ± 0.00** | 0.00 ± 0.00 |" in win_table
+
+
+def test_a_grid_without_plain_runs_still_gets_its_report(tmp_path):
+    # prompting-pays-share trains only prompted runs (its plain baseline is another results set's).
+    committed = COMMITTED.parent / "prompting-pays-share"
+    results = tmp_path / committed.name
+    shutil.copytree(committed, results, ignore=shutil.ignore_patterns("*.png", MARKDOWN_FILE, REPORT_FILE))
+    data = Report(results).write()
+    assert "spread-3-fixed/qmix/none" not in data["methods"]
+    written = (results / MARKDOWN_FILE).read_text()
+    assert "| prompt_share = 0.5 | 3 |" in written and "(spread-3-fixed)" in written

@@ -118,8 +118,9 @@ class Report:
     # -- per method ------------------------------------------------------------------------------------
 
     def method_runs(self, task: str, algo: str, prompt: str) -> list[RunData]:
-        """:return: The runs (seeds) of a main-grid method that have results."""
-        return [self.runs[i] for i in self.plan.methods[method_key(task, algo, prompt)] if i in self.runs]
+        """:return: The runs (seeds) of a main-grid method that have results (none if the grid has no such method,
+        e.g. no plain runs)."""
+        return [self.runs[i] for i in self.plan.methods.get(method_key(task, algo, prompt), ()) if i in self.runs]
 
     def eval_curve(self, runs: Sequence[RunData]) -> SeedCurve | None:
         """:return: Seed mean ± std of the greedy evaluation return."""
