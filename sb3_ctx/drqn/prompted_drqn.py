@@ -91,8 +91,6 @@ class PromptedDRQN(DRQN):
         self.prompter: ContextualPrompter | None = None
         # The prompter's state that is not tensors, as of the last save (load brings it back to _setup_model).
         self._prompter_extras: dict[str, Any] | None = None
-        # Where the last chosen actions are the predictor's, until the replay buffer stores them.
-        self._chosen_by_predictor: np.ndarray | None = None
         super().__init__(env_or_policy, policy_or_env, **kwargs)
 
     def _setup_model(self) -> None:
@@ -152,7 +150,8 @@ class PromptedDRQN(DRQN):
 
         style = prompt_style(self.prompter.prompt_style)
         actions, chosen = style.choose(self.prompter, self._flat_obs(self._last_obs), select)  # type: ignore[arg-type]
-        self._chosen_by_predictor = chosen[:, 0]
+        # The buffer's next add (this step's transition) stores where the actions are the predictor's.
+        self.replay_buffer.mark_prompted(chosen[:, 0])  # type: ignore[union-attr]
         return actions[:, 0], actions[:, 0]
 
     def _store_transition(
@@ -171,9 +170,6 @@ class PromptedDRQN(DRQN):
             if done and infos[index].get("terminal_observation") is not None:
                 next_obs[index] = infos[index]["terminal_observation"]
         self.prompter.observe(self._flat_obs(next_obs))
-        if self._chosen_by_predictor is not None:
-            replay_buffer.mark_prompted(self._chosen_by_predictor)  # type: ignore[attr-defined]
-            self._chosen_by_predictor = None
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def save(
