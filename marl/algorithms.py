@@ -38,6 +38,7 @@ from sb3_ctx.common.files import with_default_suffix, write_atomically
 from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
+from sb3_ctx.prompting.bridge import best_rows, discounted_returns
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
 from sb3_ctx.prompting.trajectory import Trajectory
@@ -494,12 +495,19 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     def _sample_batch(self) -> EpisodeBatch:
         """
         ``batch_size`` episodes drawn uniformly from the buffer; with ``prompt_data="separate"``, ``prior_ratio`` of
-        them from the prompted episodes' buffer (RLPD's symmetric sampling), all from the other while one is empty.
+        them from the prompted episodes' buffer (RLPD's symmetric sampling), all from the other while one is empty;
+        with ``prompt_data="best"``, ``prior_ratio`` of them from the ``build_trajectories`` best stored episodes.
         """
         own, prior = self.episode_storage, self.prior_storage
+        config = self.prompt_config
+        if config is not None and config.prompt_data == "best":
+            best = best_rows(discounted_returns(own, config.gamma), config.build_trajectories)
+            n_best = round(config.prior_ratio * self.batch_size)
+            rows = [own.sample_indices(self.batch_size - n_best, self._rng), self._rng.choice(best, size=n_best)]
+            return own.batch(np.concatenate(rows))
         if prior is None:
             return own.batch(own.sample_indices(self.batch_size, self._rng))
-        n_prior = round(self.prompt_config.prior_ratio * self.batch_size)  # type: ignore[union-attr]
+        n_prior = round(config.prior_ratio * self.batch_size)  # type: ignore[union-attr]
         n_prior = 0 if len(prior) == 0 else self.batch_size if len(own) == 0 else n_prior
         parts = [
             storage.batch(storage.sample_indices(size, self._rng))

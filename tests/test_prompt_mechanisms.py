@@ -197,6 +197,30 @@ def test_every_batch_mixes_the_buffers_at_the_prior_ratio(ratio, n_prior):
         assert len(batch.actions) == 8 and batch.prompted.any(axis=(1, 2)).sum() == n_prior
 
 
+def test_best_draws_the_prior_ratio_from_the_best_episodes_and_keeps_one_buffer():
+    model = separate_model(prompt_data="best", prior_ratio=0.5, build_trajectories=2)
+    assert model.prior_storage is None
+    rng = np.random.default_rng(0)
+    for prompted in [True] * 3 + [False] * 5:
+        trajectory = prompted_trajectory(rng, prompted)
+        model._storage_for(trajectory).add(trajectory)
+    discounts = 0.99 ** np.arange(25)
+    best = set(np.sort(model.episode_storage.rewards[:8, :25] @ discounts)[-2:].round(6))
+    uniform_part = []
+    for _ in range(5):
+        batch_returns = (model._sample_batch().rewards[:, :25] @ discounts).round(6)
+        assert len(batch_returns) == 8 and all(value in best for value in batch_returns[4:])
+        uniform_part.extend(batch_returns[:4])
+    assert not all(value in best for value in uniform_part)
+
+
+def test_prompt_share_zero_never_lets_the_predictor_act():
+    model = separate_model(prompt_data="best", prompt_share=0.0)
+    model.learn(600)
+    assert model.prompter.routes.is_built and model.prompter.predictor_trained
+    assert not model.episode_storage.prompted[: len(model.episode_storage)].any()
+
+
 def test_join_batches_pads_to_the_longest():
     storage = EpisodeStorage(4, 4, N_AGENTS, OBS_DIM, N_AGENTS * OBS_DIM)
     for length in (2, 4):

@@ -57,7 +57,7 @@ def test_cli_params_select_a_preset():
 
 @pytest.mark.parametrize(
     ("field", "value", "message"),
-    [("prompt_share", 0.0, "prompt_share"), ("prompt_share", 1.5, "prompt_share"), ("prompt_style", "x", "prefix")],
+    [("prompt_share", -0.1, "prompt_share"), ("prompt_share", 1.5, "prompt_share"), ("prompt_style", "x", "prefix")],
 )
 def test_bad_option_values_are_named(field, value, message):
     with pytest.raises(ValueError, match=message):

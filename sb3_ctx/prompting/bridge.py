@@ -145,12 +145,16 @@ def top_trajectories(
         scores = start_advantages(source, gamma, n_clusters, seed)
     else:
         scores = discounted_returns(source, gamma)
+    return trajectories_at(source, best_rows(scores, k))
+
+
+def best_rows(scores: np.ndarray, k: int) -> np.ndarray:
+    """:return: The rows of the ``k`` highest ``scores`` (all of them if fewer), highest first."""
     k = min(k, len(scores))
     if k == 0:
-        return []
+        return np.empty(0, dtype=np.int64)
     best = np.argpartition(-scores, k - 1)[:k]
-    best = best[np.argsort(-scores[best], kind="stable")]
-    return trajectories_at(source, best)
+    return best[np.argsort(-scores[best], kind="stable")]
 
 
 def random_trajectories(source: EpisodeSource, k: int, rng: np.random.Generator) -> list[Trajectory]:

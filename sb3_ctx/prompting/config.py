@@ -17,7 +17,7 @@ SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
 PROMPT_STYLES: tuple[str, ...] = tuple(PROMPT_STYLE_CLASSES)
 ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
 SWITCH_DISTANCES: tuple[str, ...] = ("cosine", "calibrated")
-PROMPT_DATA: tuple[str, ...] = ("replay", "separate")
+PROMPT_DATA: tuple[str, ...] = ("replay", "separate", "best")
 ROLLINS: tuple[str, ...] = ("switch", "random", "curriculum")
 
 
@@ -60,7 +60,9 @@ class PromptConfig:
         mismatch alone no longer ends the prompt).
     :param gamma: Discount of the tree's values and of the trajectories' returns.
     :param prompt_share: Share of the training episodes that start under the predictor (ours; the paper
-        prompts every episode, 1.0). The others are played by the epsilon-greedy learner alone.
+        prompts every episode, 1.0). The others are played by the epsilon-greedy learner alone; with 0.0 the
+        predictor never acts (the tree or pool and the predictor are still built, for ``prompt_data="best"``
+        and ``value_bound``).
     :param prompt_style: How the predictor's actions enter a prompted episode until the switch fires.
         ``"prefix"`` (the paper's): they are every agent's actions. Ours: ``"explore"``: they replace the
         uniformly random action of the agents that explore on this step, so the greedy utility actions are
@@ -75,12 +77,16 @@ class PromptConfig:
         prediction error, each feature scaled by how much it moves per step on the routes, against the
         ``switch_quantile`` of the same error on routes held out of the predictor's training round).
     :param switch_quantile: Quantile of the held-out errors that the calibrated switch tolerates.
-    :param prompt_data: Where the prompted episodes (those with a step the predictor chose) are stored:
-        ``"replay"`` (the paper's: the one replay buffer) or ``"separate"`` (RLPD, Ball et al. 2023: their own
-        episode buffer, and every batch draws ``prior_ratio`` of its episodes from it, the rest from the learner's
-        own; the tree and the pool are built from the learner's own buffer only).
+    :param prompt_data: Where the prompted episodes (those with a step the predictor chose) are stored and what
+        the batches draw: ``"replay"`` (the paper's: the one replay buffer, batches uniform over it),
+        ``"separate"`` (RLPD, Ball et al. 2023: their own episode buffer, and every batch draws ``prior_ratio`` of
+        its episodes from it, the rest from the learner's own; the tree and the pool take episodes from both) or
+        ``"best"`` (ours: the one buffer, and every batch draws ``prior_ratio`` of its episodes from the
+        ``build_trajectories`` stored episodes of highest discounted return, the ones a build ranks first, the
+        rest uniformly; with ``prompt_share=0`` this is RLPD with the learner's own best episodes as the prior
+        data, the predictor never acting).
     :param prior_ratio: Share of each batch drawn from the prompted episodes' buffer with ``"separate"`` (RLPD's
-        half; all from the learner's own while that buffer is empty).
+        half; all from the learner's own while that buffer is empty), or from the best episodes with ``"best"``.
     :param margin_loss: Weight of DQfD's large-margin loss (Hester et al. 2018) on the agent utilities, at the
         steps and agents whose action the predictor chose: ``max_a [Q(s, a) + margin·(a != a_E)] - Q(s, a_E)``
         (0: off).
@@ -184,7 +190,7 @@ class PromptConfig:
         _check_choice("route_noise", self.route_noise, ROUTE_NOISES)
         _check_choice("predictor_backbone", self.predictor_backbone, PREDICTOR_BACKBONES)
         _check_choice("switch_agent_reduction", self.switch_agent_reduction, SWITCH_REDUCTIONS)
-        _check_float("prompt_share", self.prompt_share, low=0.0, high=1.0, low_open=True)
+        _check_float("prompt_share", self.prompt_share, low=0.0, high=1.0)
         _check_choice("prompt_style", self.prompt_style, PROMPT_STYLES)
         _check_choice("route_ranking", self.route_ranking, ROUTE_RANKINGS)
         _check_choice("switch_distance", self.switch_distance, SWITCH_DISTANCES)
