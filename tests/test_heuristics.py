@@ -7,6 +7,7 @@ import pytest
 
 from sb3_ctx.envs.heuristics import (
     HEURISTICS,
+    ForagingHeuristic,
     SpreadHeuristic,
     evaluate_heuristic,
     evaluate_random,
@@ -16,7 +17,9 @@ from sb3_ctx.envs.heuristics import (
 )
 
 
-@pytest.mark.parametrize("task_id", ["spread-3", "spread-10", "tag-3", "reference-2", "reference-3"])
+@pytest.mark.parametrize(
+    "task_id", ["spread-3", "spread-10", "tag-3", "reference-2", "reference-3", "lbf-8x8-2p-2f-coop", "lbf-9x9-3p-2f"]
+)
 def test_the_heuristic_beats_random(task_id):
     heuristic, random = evaluate_heuristic(task_id, 20, seed=0), evaluate_random(task_id, 20, seed=0)
     assert heuristic.returns.shape == (20,) and heuristic.mean == pytest.approx(heuristic.returns.mean())
@@ -55,7 +58,28 @@ def test_spread_assigns_distinct_landmarks_by_minimum_total_distance():
 
 
 def test_every_family_has_a_heuristic_and_bad_ids_are_refused():
-    assert set(HEURISTICS) == {"spread", "tag", "reference"}
+    assert set(HEURISTICS) == {"spread", "tag", "reference", "lbf"}
     assert isinstance(make_heuristic("spread-5"), SpreadHeuristic)
     with pytest.raises(ValueError, match="unknown task family"):
         make_heuristic("chase-3")
+
+
+def foraging_obs(food: list[tuple[int, int, int]], agents: list[tuple[int, int, int]]) -> np.ndarray:
+    """One lbf agent's vector observation: the items' (row, column, level), then the agents' (self first)."""
+    return np.array([value for entry in food + agents for value in entry], dtype=np.float32)[None, None]
+
+
+def test_foraging_heads_for_a_free_cell_next_to_the_item_and_loads_there():
+    policy = ForagingHeuristic("lbf-8x8-2p-1f-coop")
+    # The item at (1, 1); the other agent holds (1, 2), the cell on the way: go round by (0, 3) -> north.
+    assert policy.act(foraging_obs([(1, 1, 2)], [(1, 3, 1), (1, 2, 1)]))[0, 0] == 1
+    # Next to the item: load.
+    assert policy.act(foraging_obs([(1, 1, 2)], [(1, 2, 1), (1, 3, 1)]))[0, 0] == 5
+    # Two items: the one nearer the agents' centre (4, 2) is (4, 6), its nearest free side (4, 5): east.
+    two_items = ForagingHeuristic("lbf-8x8-2p-2f-coop")
+    assert two_items.act(foraging_obs([(0, 0, 1), (4, 6, 1)], [(4, 3, 1), (4, 1, 1)]))[0, 0] == 4
+
+
+def test_foraging_loads_most_items_of_the_coop_task():
+    # The H2 rule with the free-cell detour: about 0.87 of the 1.0 on 100 episodes; random loads nothing.
+    assert evaluate_heuristic("lbf-8x8-2p-2f-coop", 50, seed=0).mean > 0.7

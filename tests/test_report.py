@@ -83,8 +83,8 @@ def test_random_policy_is_cached(tmp_path):
 
 def test_the_heuristic_is_measured_on_the_random_episodes_and_cached_for_tasks_that_have_one(tmp_path):
     random = random_baselines(tmp_path, ["spread-3"], 20)["spread-3"]
-    heuristic = heuristic_baselines(tmp_path, ["spread-3", "lbf-5x5-2p-1f", "smax-3m"], 20)
-    assert list(heuristic) == ["spread-3"]  # LBF and SMAX have no heuristic: no reference line, no share
+    heuristic = heuristic_baselines(tmp_path, ["spread-3", "rware-tiny-2ag", "smax-3m"], 20)
+    assert list(heuristic) == ["spread-3"]  # RWARE and SMAX have no heuristic: no reference line, no share
     assert heuristic["spread-3"]["seed"] == random["seed"] and heuristic["spread-3"]["episodes"] == 20
     assert heuristic["spread-3"]["mean"] > random["mean"] + 20
     cached = json.loads((tmp_path / HEURISTIC_FILE).read_text())
@@ -92,7 +92,7 @@ def test_the_heuristic_is_measured_on_the_random_episodes_and_cached_for_tasks_t
     cached["spread-3"]["mean"] = 7.0
     (tmp_path / HEURISTIC_FILE).write_text(json.dumps(cached))
     assert heuristic_baselines(tmp_path, ["spread-3"], 20)["spread-3"]["mean"] == 7.0
-    assert heuristic_baselines(tmp_path / "none", ["lbf-5x5-2p-1f"], 20) == {}
+    assert heuristic_baselines(tmp_path / "none", ["rware-tiny-2ag"], 20) == {}
     assert not (tmp_path / "none").exists()
 
 

@@ -10,6 +10,8 @@ solves one matching for the team at each step (every agent sees every landmark, 
 - ``tag``: every predator moves towards the prey's position a few steps ahead (pursuit with lead).
 - ``reference``: each agent says the index of the landmark whose colour it is shown (its listener's goal) and
   moves towards the landmark its own speaker names; it waits for the first word.
+- ``lbf``: lbforaging's H2 rule: every agent heads for the visible item closest to the centre of the agents it
+  sees (so a team that sees alike picks one item together) and loads once next to it.
 
 A move is chosen by where it would leave the agent if it then stopped pushing: mpe2's damping makes an agent
 coast ``DT / DAMPING`` velocity-seconds further, so aiming that stopping point at the target brakes in time.
@@ -19,10 +21,12 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from sb3_ctx.envs.lbf import LBF_ACTIONS
 from sb3_ctx.envs.reference import landmark_colors
 from sb3_ctx.envs.suite import parse_task_id
 from sb3_ctx.envs.vector import make_vec_task
@@ -30,6 +34,9 @@ from sb3_ctx.envs.vector.families import PREDATOR_ACCEL, SHIPPED_REFERENCE_COLOR
 from sb3_ctx.envs.vector.physics import DAMPING, DT, MOVES, N_MOVES
 from sb3_ctx.envs.vector.scenario import DEFAULT_SENSITIVITY
 
+#: lbforaging's four moves (north, south, west, east) and the (row, column) step of each.
+MOVE_ACTIONS = np.array([LBF_ACTIONS[name] for name in ("north", "south", "west", "east")])
+FORAGING_STEPS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
 #: Steps of the prey's velocity the tag predators lead their aim by.
 PREY_LEAD_STEPS = 3
 
@@ -73,7 +80,11 @@ class ScriptedPolicy(ABC):
 
     def __init__(self, task_id: str) -> None:
         self.task_id = task_id
-        self.blocks = observation_blocks(task_id)
+
+    @cached_property
+    def blocks(self) -> dict[str, np.ndarray]:
+        """Where each named block of an MPE task's observation sits (:func:`observation_blocks`)."""
+        return observation_blocks(self.task_id)
 
     def reset(self, n_envs: int) -> None:  # noqa: B027 (most policies keep no state)
         """Forget any per-episode state (called before the first step of a batch of episodes)."""
@@ -137,6 +148,60 @@ class ReferenceHeuristic(ScriptedPolicy):
         return moves + N_MOVES * words
 
 
+class ForagingHeuristic(ScriptedPolicy):
+    """
+    lbf-*: lbforaging's H2 agent on the vector observation (items' row, column, level, then the agents', self
+    first; unseen entries -1): head for the visible item closest to the centre of the visible agents, by way of
+    the free cell next to it nearest to oneself, and load once next to it; step at random when no item is in
+    sight or the way is blocked.
+
+    :param task_id: An ``lbf-*`` id.
+    :param seed: Seed of the random steps.
+    """
+
+    def __init__(self, task_id: str, seed: int = 0) -> None:
+        super().__init__(task_id)
+        params = parse_task_id(task_id).params
+        self.n_food = params["food"]
+        # Coordinates are the grid's with full sight, else those of the agent's (2 sight + 1)-wide window.
+        self.extent = params["size"] if params["sight"] == params["size"] else 2 * params["sight"] + 1
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, n_envs: int) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        actions = np.empty(obs.shape[:2], dtype=np.int64)
+        for index in np.ndindex(*obs.shape[:2]):
+            actions[index] = self._agent_action(obs[index])
+        return actions
+
+    def _agent_action(self, obs: np.ndarray) -> int:
+        food = obs[: 3 * self.n_food].reshape(-1, 3)
+        food = food[food[:, 2] > 0, :2].astype(np.int64)
+        agents = obs[3 * self.n_food :].reshape(-1, 3)
+        agents = agents[agents[:, 0] >= 0, :2].astype(np.int64)
+        if len(food) == 0:
+            return int(self.rng.choice(MOVE_ACTIONS))  # nothing in sight: a random step, as lbforaging's H2
+        me = agents[0]
+        target = food[np.abs(food - agents.mean(axis=0)).sum(axis=1).argmin()]
+        if np.abs(target - me).sum() == 1:
+            return LBF_ACTIONS["load"]
+        blocked = {tuple(cell) for cell in np.concatenate([food, agents[1:]])}
+        free = [
+            cell
+            for cell in target + FORAGING_STEPS
+            if tuple(cell) not in blocked and (0 <= cell).all() and (cell < self.extent).all()
+        ]
+        goal = min(free, key=lambda cell: np.abs(cell - me).sum()) if free else target
+        for action, step in zip(MOVE_ACTIONS, FORAGING_STEPS):
+            closer = np.abs(goal - me - step).sum() < np.abs(goal - me).sum()
+            if closer and tuple(me + step) not in blocked:
+                return int(action)
+        return int(self.rng.choice(MOVE_ACTIONS))  # the way is blocked: a random step round the obstacle
+
+
 class RandomPolicy(ScriptedPolicy):
     """Uniformly random actions (the lower reference), from its own seeded generator."""
 
@@ -154,6 +219,7 @@ HEURISTICS: dict[str, type[ScriptedPolicy]] = {
     "spread": SpreadHeuristic,
     "tag": TagHeuristic,
     "reference": ReferenceHeuristic,
+    "lbf": ForagingHeuristic,
 }
 
 

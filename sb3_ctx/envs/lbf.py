@@ -25,6 +25,8 @@ ID_FORMAT = "lbf-[Ks-]SxS-Np-Ff[-coop] (S in 5..19, N in 2..9, F in 1..4, K in 1
 # What lbforaging 2.0 registers.
 SIZES, PLAYERS, FOODS = range(5, 20), range(2, 10), range(1, 5)
 EPISODE_LIMIT = 50
+#: The action indices by name (lbforaging's ``Action`` order).
+LBF_ACTIONS: dict[str, int] = {action.name.lower(): action.value for action in Action}
 
 
 def _params(groups: dict[str, str | None]) -> dict[str, Any]:
