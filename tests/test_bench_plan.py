@@ -256,6 +256,21 @@ def test_inspect_run_refuses_folders_of_other_runs(tmp_path):
         inspect_run(spec, tmp_path)
 
 
+def test_plain_runs_are_shared_by_profiles_that_differ_only_in_prompt_config(tmp_path):
+    def first_runs(**params) -> tuple[RunSpec, RunSpec]:
+        runs = expand(_profile(seeds=[0], params=params)).runs
+        return next(r for r in runs if r.prompt == "none"), next(r for r in runs if r.prompt == "tree")
+
+    for spec in first_runs(**{"prompt_config.preset": "ours"}):
+        _evaluations(_run_folder(tmp_path, spec), [500, 1000])
+    plain, prompted = first_runs(**{"prompt_config.preset": "paper"})
+    assert inspect_run(plain, tmp_path).action == "complete"
+    with pytest.raises(ValueError, match="but the plan asks for"):
+        inspect_run(prompted, tmp_path)
+    with pytest.raises(ValueError, match="learning_rate"):  # a plain run's own hyperparameters still count
+        inspect_run(first_runs(learning_rate=0.1)[0], tmp_path)
+
+
 def test_inspect_run_refuses_a_final_model_without_its_evaluations(tmp_path):
     spec = expand(_profile(prompts=["none"])).runs[0]
     folder = _run_folder(tmp_path, spec)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from marl.bench.plan import ENV_BACKEND, RunSpec
 from marl.checkpointing import latest_checkpoint
-from marl.registry import ALGOS
+from marl.registry import ALGOS, PROMPT_NONE
 from marl.run_folder import CONFIG_FILE, FINAL_MODEL_FILE, read_evaluations, read_run_config
 
 NEW, RESUME, COMPLETE = "new", "resume", "complete"
@@ -86,6 +86,11 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
         # Its backend came from the zoo config (recorded in its hyperparameters) or, for a run made before the
         # option existed, was mpe2 (what read_run_config fills in).
         found["params"] = {**found["params"], ENV_BACKEND: config.hyperparameters.get(ENV_BACKEND)}
+    if spec.prompt == PROMPT_NONE:
+        # A plain run ignores prompt_config: profiles that differ only there share their plain runs.
+        expected, found = (
+            {**settings, "params": without_prompt_config(settings["params"])} for settings in (expected, found)
+        )
     for name, value in expected.items():
         if found[name] != value:
             raise ValueError(
@@ -102,6 +107,15 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
     if checkpoint is not None:
         return RunState(RESUME, folder, checkpoint.timesteps)
     return RunState(NEW, stale=folder)
+
+
+#: The ``--params`` section of the prompting hyperparameters.
+PROMPT_CONFIG = "prompt_config"
+
+
+def without_prompt_config(params: dict) -> dict:
+    """:return: ``params`` less the ``prompt_config`` entry (what a plain run ignores)."""
+    return {name: value for name, value in params.items() if name != PROMPT_CONFIG}
 
 
 def inspect_runs(specs: Iterable[RunSpec], results: Path) -> list[tuple[RunSpec, RunState]]:

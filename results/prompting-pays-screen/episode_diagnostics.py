@@ -6,23 +6,22 @@ For every run: the share of training episodes that reach a reward (team return >
 into episodes on which the predictor chose at least one action ("prompted") and the others ("own"), and both
 together ("any"), per 5k-step window of the run. With ``prompt_data: separate`` the two kinds live in two buffers,
 so their windows are each buffer's own step count, not the run's (only the "all" rows are comparable there).
-The 5000 episodes of buffer capacity hold every episode of a 25k-step run.
+The 5000 episodes of buffer capacity hold every episode of a 25k-step run (and of a 100k-step LBF run).
 
     python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-screen
+    python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-lbf --budget 100000 --window 25000
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
-import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-WINDOW = 5000
-BUDGET = 25000
 PRIOR = "prior_"
 
 
@@ -47,12 +46,14 @@ def episodes(archive: dict[str, np.ndarray], prefix: str = "") -> list[tuple[int
     ]
 
 
-def summarise(rows: list[tuple[int, float, bool, float]]) -> dict[str, dict[str, float]]:
-    """Per 5k window and kind: episodes, share with a reward, mean return, share of predictor-chosen actions."""
+def summarise(
+    rows: list[tuple[int, float, bool, float]], budget: int, window_steps: int
+) -> dict[str, dict[str, float]]:
+    """Per window and kind: episodes, share with a reward, mean return, share of predictor-chosen actions."""
     cells: dict[str, list[tuple[float, float]]] = defaultdict(list)
     for end, ret, prompted, chosen in rows:
-        w = min(end - 1, BUDGET - 1) // WINDOW
-        window = f"{w * WINDOW // 1000}-{(w + 1) * WINDOW // 1000}k"
+        w = min(end - 1, budget - 1) // window_steps
+        window = f"{w * window_steps // 1000}-{(w + 1) * window_steps // 1000}k"
         for kind in ("prompted" if prompted else "own", "any"):
             cells[f"{window} {kind}"].append((ret, chosen))
             cells[f"all {kind}"].append((ret, chosen))
@@ -68,14 +69,14 @@ def summarise(rows: list[tuple[int, float, bool, float]]) -> dict[str, dict[str,
     return summary
 
 
-def main(results: Path) -> None:
+def main(results: Path, budget: int, window_steps: int) -> None:
     out: dict[str, dict] = {}
-    for buffer in sorted(results.glob("raw/**/checkpoints/rl_model_replay_buffer_25000_steps.pkl")):
+    for buffer in sorted(results.glob(f"raw/**/checkpoints/rl_model_replay_buffer_{budget}_steps.pkl")):
         run = str(buffer.parent.parent.parent.relative_to(results / "raw"))
         with np.load(buffer) as data:
             archive = {name: data[name] for name in data.files}
         rows = episodes(archive) + episodes(archive, PRIOR)
-        out[run] = summarise(rows)
+        out[run] = summarise(rows, budget, window_steps)
     groups: dict[str, list[dict]] = defaultdict(list)
     for run, cells in out.items():
         groups[re.sub(r"/seed\d+/.*", "", run)].append(cells)
@@ -98,4 +99,9 @@ def main(results: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", type=Path)
+    parser.add_argument("--budget", type=int, default=25_000, help="the runs' env steps (their last replay buffer)")
+    parser.add_argument("--window", type=int, default=5_000, help="env steps per window")
+    args = parser.parse_args()
+    main(args.results, args.budget, args.window)
