@@ -1,9 +1,10 @@
 """
 The oracle row of the prompting research: prompting with good routes, as an upper bound.
 
-A plain learner is trained first (the route source, ``--source-steps`` env steps), then each oracle run is a
+A plain learner is trained first (the route source, ``--source-steps`` env steps; with ``--source heuristic``
+the task family's hand-written heuristic instead, nothing trained), then each oracle run is a
 prompted ``marl train`` run whose tree (or pool) is built, before its first step, from ``--route-episodes``
-greedy episodes of that trained policy instead of from its own replay buffer, and never rebuilt from the
+greedy episodes of that source policy instead of from its own replay buffer, and never rebuilt from the
 buffer (``prompt_config.rebuild_interval`` past the budget; its own episodes are still inserted). Whatever
 the oracle run does not gain over plain learning is not the route source's fault: it is the predictor, the
 switch or what prompted data does to the value learner.
@@ -11,6 +12,8 @@ switch or what prompted data does to the value learner.
 ::
 
     python benchmarks/oracle_prompting.py --results results/prompting --seeds 0 1 2
+    python benchmarks/oracle_prompting.py --results results/prompting-pays-lbf --task lbf-8x8-2p-2f-coop \
+        --source heuristic --budget 100000 --eval-freq 5000 --params prompt_config.preset:ours
 
 Writes ``<results>/oracle/source/`` (the trained plain run) and ``<results>/oracle/seed<k>/`` (run folders as
 ``marl train`` writes them: config.yml, progress.csv, evaluations.npz; ``oracle/<variant>/seed<k>/`` with
@@ -31,6 +34,7 @@ import torch as th
 from marl.algorithms import MultiAgentAlgorithm
 from marl.experiment import make_model, parse_params, resolve_run_config, run_training
 from marl.run_folder import FINAL_MODEL_FILE, RunConfig, create_run_folder, read_evaluations, write_run_config
+from sb3_ctx.envs.heuristics import make_heuristic
 from sb3_ctx.prompting.trajectory import Route, Trajectory
 
 # Route episodes are played on seeds no training or evaluation run uses.
@@ -88,6 +92,14 @@ def greedy_episodes(model_path: Path, n_episodes: int, seed: int = ROUTE_SEED) -
     return model.runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=seed)
 
 
+def heuristic_episodes(run: OracleRun, n_episodes: int, seed: int = ROUTE_SEED) -> list[Trajectory]:
+    """:return: ``n_episodes`` episodes of ``run``'s task played by its family's heuristic, env seeds from ``seed``."""
+    runner = make_model(run.config()).runner
+    policy = make_heuristic(run.task)
+    policy.reset(runner.num_envs)
+    return runner.collect_episodes(n_episodes, epsilon=0.0, rng=np.random.default_rng(0), seed=seed, act=policy.act)
+
+
 def train(run: OracleRun, routes: list[Trajectory] | None = None, pretrain_epochs: int = 0) -> Path:
     """
     Train one run in-process; with ``routes``, build the prompter's route source from them first, and with
@@ -119,6 +131,12 @@ def main() -> None:
     parser.add_argument("--prompt", default="tree", choices=["tree", "pool"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--budget", type=int, default=25_000, help="env steps of each oracle run")
+    parser.add_argument(
+        "--source",
+        choices=["trained", "heuristic"],
+        default="trained",
+        help="the route source: a plain learner trained here, or the task family's heuristic (nothing trained)",
+    )
     parser.add_argument("--source-steps", type=int, default=100_000, help="env steps of the route source's training")
     parser.add_argument("--source-seed", type=int, default=100)
     parser.add_argument("--route-episodes", type=int, default=400, help="greedy episodes that build the routes")
@@ -136,16 +154,16 @@ def main() -> None:
     th.set_num_threads(1)
     root = args.results / "oracle"
     source_root = root / "source"
-    source = run_folder(source_root)
-    if source is None:
-        source = train(
-            OracleRun(
-                args.algo, args.task, "none", args.source_seed, args.source_steps, source_root, (), args.eval_freq
-            )
-        )
-    source_eval = read_evaluations(source).results.mean(axis=1)
-    print(f"oracle source {source}: final greedy return {source_eval[-1]:.2f}")
-    routes = greedy_episodes(source / FINAL_MODEL_FILE, args.route_episodes)
+    source_run = OracleRun(
+        args.algo, args.task, "none", args.source_seed, args.source_steps, source_root, (), args.eval_freq
+    )
+    if args.source == "heuristic":
+        routes = heuristic_episodes(source_run, args.route_episodes)
+    else:
+        source = run_folder(source_root) or train(source_run)
+        source_eval = read_evaluations(source).results.mean(axis=1)
+        print(f"oracle source {source}: final greedy return {source_eval[-1]:.2f}")
+        routes = greedy_episodes(source / FINAL_MODEL_FILE, args.route_episodes)
     print(f"{len(routes)} route episodes, mean return {np.mean([t.rewards.sum() for t in routes]):.2f}")
     # Never rebuilt from the buffer within the budget: the routes stay the oracle's (plus inserted episodes).
     params = [*args.params, f"prompt_config.rebuild_interval:{10 * args.budget}"]

@@ -13,7 +13,7 @@ is in control; the controller still steps its recurrent state everywhere, so it 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -50,6 +50,10 @@ class Prompter(Protocol):
     def observe(self, next_obs: np.ndarray) -> None: ...
 
     def episode_start(self, env_mask: np.ndarray | None = None) -> None: ...
+
+
+#: A scripted joint policy: ``[n_envs, n_agents, obs_dim]`` observations to ``[n_envs, n_agents]`` int actions.
+ScriptedActor = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -230,16 +234,18 @@ class ParallelRunner:
 
         return prompt_style(self.prompter.prompt_style).choose(self.prompter, self.obs, select, avail)
 
-    def step(self, epsilon: float, rng: np.random.Generator) -> StepResult:
+    def step(self, epsilon: float, rng: np.random.Generator, act: ScriptedActor | None = None) -> StepResult:
         """
         Choose and apply one joint action in every env; the envs whose episode ended reset themselves.
 
         :param epsilon: Exploration rate of the controller (0 for greedy).
         :param rng: Source of the exploration noise.
+        :param act: A scripted policy that chooses the joint actions instead of the controller (e.g. a task's
+            heuristic, for oracle routes): ``[n_envs, n_agents, obs_dim]`` observations to int actions.
         """
         if self.needs_reset:
             self.reset()
-        actions, prompted = self._choose_actions(epsilon, rng)
+        actions, prompted = self._choose_actions(epsilon, rng) if act is None else (act(self.obs), None)
         obs, state, rewards, terminated, truncated, infos = self.envs.step(actions)
         dones = terminated | truncated
         done_envs = np.flatnonzero(dones)
@@ -272,7 +278,12 @@ class ParallelRunner:
         return StepResult(rewards=rewards.astype(np.float32), dones=dones, infos=infos, finished=finished)
 
     def collect_episodes(
-        self, n_episodes: int, epsilon: float, rng: np.random.Generator, seed: int | None = None
+        self,
+        n_episodes: int,
+        epsilon: float,
+        rng: np.random.Generator,
+        seed: int | None = None,
+        act: ScriptedActor | None = None,
     ) -> list[Trajectory]:
         """
         Play exactly ``n_episodes`` whole episodes, spread evenly over the envs (env ``i`` plays
@@ -284,6 +295,7 @@ class ParallelRunner:
         :param epsilon: Exploration rate (0 for greedy evaluation).
         :param rng: Source of the exploration noise.
         :param seed: Seed of the first reset (see :meth:`reset`); the same seed replays the same episodes.
+        :param act: A scripted policy in the controller's place (see :meth:`step`).
         :return: The episodes, in the order they finished (:attr:`episode_wins` has their ``info["won"]``, where
             the task reports one, e.g. SMAX).
         """
@@ -293,7 +305,7 @@ class ParallelRunner:
         episodes: list[Trajectory] = []
         self.episode_wins: list[bool] = []
         while (played < quotas).any():
-            result = self.step(epsilon, rng)
+            result = self.step(epsilon, rng, act)
             done_envs = np.flatnonzero(result.dones)
             for i, trajectory in zip(done_envs, result.finished):
                 if played[i] < quotas[i]:

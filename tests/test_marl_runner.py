@@ -66,6 +66,20 @@ def test_collect_episodes_plays_exactly_the_requested_number():
     assert runner.needs_reset
 
 
+def test_a_scripted_actor_plays_in_the_controllers_place():
+    runner = make_runner(2, greedy_action=0)
+    seen: list[np.ndarray] = []
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        seen.append(obs.copy())
+        return np.full(obs.shape[:2], 3)
+
+    episodes = runner.collect_episodes(2, 0.0, np.random.default_rng(0), seed=0, act=act)
+    assert len(seen) == 25 and seen[0].shape == (2, 3, 18)
+    assert all((episode.actions == 3).all() for episode in episodes)
+    assert (runner.collect_episodes(1, 0.0, np.random.default_rng(0), seed=0)[0].actions == 0).all()
+
+
 class ScriptedPrompter:
     """Drives env 0 with action 4 for its first 3 steps of every episode; records every call."""
 
