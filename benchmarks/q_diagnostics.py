@@ -101,7 +101,7 @@ def run_figures(model: MultiAgentAlgorithm) -> dict[str, float]:
     for name, parts in sorted(figures.items()):
         values = np.concatenate(parts) if parts else np.empty(0)
         out[name] = float(values.mean()) if len(values) else float("nan")
-        out[f"{name}_n"] = int(len(values))
+        out[f"{name}_n"] = len(values)
     return out
 
 

@@ -465,7 +465,11 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         (["eval", "{drqn_run}", "--controller", "collaborative"], 1, "multi-agent algorithms, not drqn"),
         (["eval", "{config_only}", "--policy", "random", "--env", "spread-3"], 1, "drop the run folder"),
         (["eval", "--policy", "heuristic"], 1, "needs --env TASK"),
-        (["eval", "--policy", "heuristic", "--env", "rware-tiny-2ag"], 1, "families with one: spread, tag, reference, lbf"),
+        (
+            ["eval", "--policy", "heuristic", "--env", "rware-tiny-2ag"],
+            1,
+            "families with one: spread, tag, reference, lbf",
+        ),
         (["eval", "--policy", "best", "--env", "spread-3"], 2, "'heuristic', 'random'"),
         (["eval"], 1, "a run folder (the run's task) or --policy {heuristic|random} --env TASK"),
         (["eval", "{config_only}", "--env", "spread-3"], 1, "or --policy {heuristic|random}"),

@@ -9,7 +9,8 @@ so their windows are each buffer's own step count, not the run's (only the "all"
 The 5000 episodes of buffer capacity hold every episode of a 25k-step run (and of a 100k-step LBF run).
 
     python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-screen
-    python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-lbf --budget 100000 --window 25000
+    python results/prompting-pays-screen/episode_diagnostics.py results/prompting-pays-lbf \
+        --budget 100000 --window 25000
 """
 
 from __future__ import annotations

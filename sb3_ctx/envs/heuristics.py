@@ -192,7 +192,7 @@ class ForagingHeuristic(ScriptedPolicy):
         free = [
             cell
             for cell in target + FORAGING_STEPS
-            if tuple(cell) not in blocked and (0 <= cell).all() and (cell < self.extent).all()
+            if tuple(cell) not in blocked and (cell >= 0).all() and (cell < self.extent).all()
         ]
         goal = min(free, key=lambda cell: np.abs(cell - me).sum()) if free else target
         for action, step in zip(MOVE_ACTIONS, FORAGING_STEPS):
