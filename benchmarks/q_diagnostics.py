@@ -38,7 +38,6 @@ from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage
 
 #: Episodes unrolled at once.
 CHUNK = 64
-KINDS = ("prompted", "own")
 
 
 def returns_to_go(rewards: np.ndarray, filled: np.ndarray, gamma: float) -> np.ndarray:

@@ -22,6 +22,8 @@ from marl.registry import ALGOS, PROMPT_NONE
 from marl.run_folder import CONFIG_FILE, FINAL_MODEL_FILE, read_evaluations, read_run_config
 
 NEW, RESUME, COMPLETE = "new", "resume", "complete"
+#: The ``--params`` section of the prompting hyperparameters (what a plain run ignores).
+PROMPT_CONFIG = "prompt_config"
 
 
 @dataclass(frozen=True)
@@ -107,10 +109,6 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
     if checkpoint is not None:
         return RunState(RESUME, folder, checkpoint.timesteps)
     return RunState(NEW, stale=folder)
-
-
-#: The ``--params`` section of the prompting hyperparameters.
-PROMPT_CONFIG = "prompt_config"
 
 
 def without_prompt_config(params: dict) -> dict:

@@ -37,6 +37,7 @@ from sb3_ctx.envs.vector.scenario import DEFAULT_SENSITIVITY
 #: lbforaging's four moves (north, south, west, east) and the (row, column) step of each.
 MOVE_ACTIONS = np.array([LBF_ACTIONS[name] for name in ("north", "south", "west", "east")])
 FORAGING_STEPS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
+
 #: Steps of the prey's velocity the tag predators lead their aim by.
 PREY_LEAD_STEPS = 3
 
