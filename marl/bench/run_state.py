@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from marl.bench.plan import ENV_BACKEND, RunSpec
 from marl.checkpointing import latest_checkpoint
@@ -111,7 +112,7 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
     return RunState(NEW, stale=folder)
 
 
-def without_prompt_config(params: dict) -> dict:
+def without_prompt_config(params: dict[str, Any]) -> dict[str, Any]:
     """:return: ``params`` less the ``prompt_config`` entry (what a plain run ignores)."""
     return {name: value for name, value in params.items() if name != PROMPT_CONFIG}
 
