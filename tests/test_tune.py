@@ -14,7 +14,15 @@ from marl.registry import MULTI_AGENT_ALGOS
 from marl.run_folder import read_evaluations, read_run_config
 from marl.tuning.cli import split_trials
 from marl.tuning.spaces import suggest
-from marl.tuning.study import BEST_FILE, TuneSettings, finished_trials, open_study, storage_url, train_trial
+from marl.tuning.study import (
+    BEST_FILE,
+    TuneSettings,
+    base_max_depth,
+    finished_trials,
+    open_study,
+    storage_url,
+    train_trial,
+)
 from marl.zoo_config import default_conf_path, read_yaml
 
 TUNE = ["tune", "--algo", "qmix", "--env", "spread-3", "-n", "600", "--eval-freq", "300", "--eval-episodes", "2"]
@@ -42,12 +50,51 @@ def test_every_sampled_configuration_is_a_valid_run(algo, env, prompt):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(20):
         trial = study.ask()
-        params = suggest(trial, algo, prompted=True)
+        params = suggest(trial, algo, prompt, base_max_depth(settings))
         config = trial_config(settings, params)  # validated as marl train --params would
         assert config.hyperparameters["learning_rate"] == params["learning_rate"]
         assert config.hyperparameters["prompt_config"]["switch_threshold"] == params["prompt_config.switch_threshold"]
         study.tell(trial, 0.0)
     make_model(config)  # the constructor accepts the last one
+
+
+#: The ``prompt_config`` fields a prompted QMIX study on a tree searches beyond the learner's.
+SEARCHED_MECHANISMS = (
+    "max_depth",
+    "prompt_share",
+    "prompt_data",
+    "margin_loss",
+    "rollin",
+    "prefix_in_td",
+    "value_bound",
+)
+
+
+@pytest.mark.parametrize(("env", "depths"), [("spread-3", {15, 25}), ("lbf-8x8-2p-2f-coop", {30, 50})])
+def test_a_prompted_multi_agent_study_searches_the_learning_mechanisms_at_the_tasks_depth(env, depths):
+    from marl.tuning.study import trial_config
+
+    settings = _settings("qmix", env, "tree")
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    seen: dict[str, set] = {}
+    for _ in range(40):
+        trial = study.ask()
+        config = trial_config(settings, suggest(trial, "qmix", "tree", base_max_depth(settings)))
+        prompt_config = config.hyperparameters["prompt_config"]
+        for field in SEARCHED_MECHANISMS:
+            seen.setdefault(field, set()).add(prompt_config[field])
+        study.tell(trial, 0.0)
+    assert seen["max_depth"] == depths
+    assert seen["prompt_data"] == {"replay", "separate", "best"} and seen["rollin"] == {"switch", "random"}
+    assert seen["prompt_share"] == {0.0, 0.5, 1.0} and seen["prefix_in_td"] == {True, False}
+    assert 0.0 in seen["margin_loss"] and 0.0 in seen["value_bound"] and len(seen["value_bound"]) == 3
+
+
+def test_pool_and_drqn_studies_leave_out_what_they_cannot_use():
+    trial = optuna.create_study().ask()
+    assert "prompt_config.value_bound" not in suggest(trial, "qmix", "pool", 25)
+    drqn = suggest(optuna.create_study().ask(), "drqn", "pool", 25)
+    assert "prompt_config.sample_width" in drqn and "prompt_config.margin_loss" not in drqn
 
 
 def test_nest_params_groups_prompt_config_fields():

@@ -142,6 +142,13 @@ def trial_config(settings: TuneSettings, params: dict[str, Any]) -> RunConfig:
     )
 
 
+def base_max_depth(settings: TuneSettings) -> int:
+    """:return: The task's ``prompt_config.max_depth`` before the search (0 for a plain study: nothing reads it)."""
+    if settings.prompt == PROMPT_NONE:
+        return 0
+    return int(trial_config(settings, {}).hyperparameters["prompt_config"]["max_depth"])
+
+
 def train_trial(trial: optuna.Trial, settings: TuneSettings, folder: Path) -> float:
     """
     The objective: train the trial's run in ``folder/trials/trial_<n>``, reporting every evaluation.
@@ -149,8 +156,7 @@ def train_trial(trial: optuna.Trial, settings: TuneSettings, folder: Path) -> fl
     :return: The mean evaluation return over the run.
     :raises optuna.TrialPruned: The pruner stopped it.
     """
-    prompted = settings.prompt != PROMPT_NONE
-    config = trial_config(settings, suggest(trial, settings.algo, prompted))
+    config = trial_config(settings, suggest(trial, settings.algo, settings.prompt, base_max_depth(settings)))
     trial_root = folder / TRIALS_DIR / f"trial_{trial.number}"
     run_folder = create_run_folder(trial_root, config.algo, config.prompt, config.env)
     write_run_config(run_folder, config)
