@@ -7,6 +7,7 @@ each row's steps to it are where its seed-mean curve first reaches it.
     python results/prompting-pays-lbf-tuned/compare.py --task lbf-8x8-2p-2f-coop --step 100000 \
         --row "tuned plain=results/prompting-pays-lbf-tuned/plain" \
         --row "tuned prompted=results/prompting-pays-lbf-tuned/tree" \
+        --row "tuned prompted, value_bound 0=results/prompting-pays-lbf-tuned/tree@prompt_config.value_bound=0.0" \
         --row "untuned plain=results/prompting-pays-lbf-tuned/default" \
         --baseline "tuned plain" --candidate "tuned prompted" --out results/prompting-pays-lbf-tuned/compare
 """
@@ -35,11 +36,16 @@ def reference(results: Path, name: str, task: str) -> float:
     return float(json.loads((results / f"{name}_policy.json").read_text())[task]["mean"])
 
 
+def selects(segment: str, run_id: str) -> bool:
+    """:return: Whether a row ``DIR@segment`` takes the run: its ablation's ``KEY=VALUE`` folder, else main-grid runs."""
+    return f"/{segment}/" in run_id if segment else "=" not in run_id
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True)
     parser.add_argument("--step", type=int, required=True, help="the final evaluation step")
-    parser.add_argument("--row", action="append", required=True, help="NAME=RESULTS_DIR (one method per set)")
+    parser.add_argument("--row", action="append", required=True, help="NAME=RESULTS_DIR[@KEY=VALUE]: a set's main grid, or one ablation value's runs")
     parser.add_argument("--baseline", required=True, help="the row the candidate must beat")
     parser.add_argument("--candidate", required=True)
     parser.add_argument("--out", type=Path, required=True, help="writes OUT.json and OUT.md")
@@ -48,12 +54,13 @@ def main() -> None:
     first = Path(sets[args.baseline])
     random_return, heuristic_return = reference(first, "random", args.task), reference(first, "heuristic", args.task)
     rows = {}
-    for name, folder in sets.items():
+    for name, source in sets.items():
+        folder, _, segment = source.partition("@")
         runs = load_runs(Path(folder), load_plan(folder))
-        runs = {key: run for key, run in runs.items() if run.spec.task == args.task}
+        runs = {key: run for key, run in runs.items() if run.spec.task == args.task and selects(segment, key)}
         methods = {(run.spec.algo, run.spec.prompt, run.spec.params) for run in runs.values()}
         if len(methods) != 1:
-            raise SystemExit(f"{folder} holds {len(methods)} methods on {args.task}; a row is one method's set")
+            raise SystemExit(f"{source} selects {len(methods)} methods on {args.task}; a row is one method")
         curves = [run.eval_curve for run in runs.values()]
         final = mean_std(values_at(curves, args.step))
         assert final is not None, f"{folder} has no run of {args.task} at step {args.step}"
