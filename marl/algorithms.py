@@ -13,6 +13,7 @@ import math
 import os
 import pickle
 import time
+import warnings
 import zipfile
 from abc import ABC, abstractmethod
 from collections import deque
@@ -234,8 +235,16 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             if isinstance(prompt_config, PromptConfig)
             else PromptConfig.from_dict(prompt_config)
         )
-        if prompt == "pool" and self.prompt_config is not None and self.prompt_config.value_bound > 0.0:
+        bounded = self.prompt_config is not None and self.prompt_config.value_bound > 0.0
+        if prompt == "pool" and bounded:
             raise ValueError("prompt_config.value_bound reads the tree's returns: it needs prompt='tree', not 'pool'")
+        if bounded and self.prompt_config.gamma != gamma:  # type: ignore[union-attr]
+            warnings.warn(
+                f"prompt_config.value_bound: the tree discounts its returns with prompt_config.gamma="
+                f"{self.prompt_config.gamma}, the learner with gamma={gamma}, so the bound is not a lower bound of "
+                "the learner's values; set both alike",
+                stacklevel=2,
+            )
 
         self.num_timesteps = 0
         self._episode_num = 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch as th
@@ -354,6 +356,14 @@ def test_the_value_bound_pushes_q_tot_up_to_the_bound_only():
 def test_the_value_bound_needs_the_tree():
     with pytest.raises(ValueError, match="needs prompt='tree'"):
         QMIX("spread-3", hidden_dim=8, prompt="pool", prompt_config={"value_bound": 1.0})
+
+
+def test_a_value_bound_discounted_unlike_the_learner_is_warned_about():
+    with pytest.warns(UserWarning, match=r"prompt_config.gamma=0.99, the learner with gamma=0.95"):
+        QMIX("spread-3", hidden_dim=8, gamma=0.95, prompt="tree", prompt_config={"value_bound": 1.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        QMIX("spread-3", hidden_dim=8, gamma=0.95, prompt="tree", prompt_config={"value_bound": 1.0, "gamma": 0.95})
 
 
 def test_greedy_evaluations_reach_the_curriculum():

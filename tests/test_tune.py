@@ -90,6 +90,21 @@ def test_a_prompted_multi_agent_study_searches_the_learning_mechanisms_at_the_ta
     assert 0.0 in seen["margin_loss"] and 0.0 in seen["value_bound"] and len(seen["value_bound"]) == 3
 
 
+def test_a_prompted_trial_discounts_the_tree_as_its_learner_and_so_does_the_best_entry(tmp_path):
+    from marl.tuning.study import best_entry
+
+    settings = _settings("qmix", "spread-3", "tree")
+    study = optuna.create_study(direction="maximize", sampler=optuna.samplers.RandomSampler(seed=0))
+    for value in range(6):
+        trial = study.ask()
+        params = suggest(trial, "qmix", "tree", base_max_depth(settings))
+        assert params["prompt_config.gamma"] == params["gamma"]
+        study.tell(trial, float(value))
+    entry = best_entry(study, settings)["spread-3"]
+    assert entry["prompt_config"]["gamma"] == entry["gamma"] == study.best_trial.params["gamma"]
+    assert "prompt_config.gamma" not in suggest(optuna.create_study().ask(), "qmix", "none", 0)
+
+
 def test_pool_and_drqn_studies_leave_out_what_they_cannot_use():
     trial = optuna.create_study().ask()
     assert "prompt_config.value_bound" not in suggest(trial, "qmix", "pool", 25)

@@ -131,11 +131,23 @@ def suggest(trial: optuna.Trial, algo: str, prompt: str, max_depth: int) -> dict
     :param algo: The ``--algo`` choice.
     :param prompt: ``none``, ``tree`` or ``pool`` (a prompted run also searches ``prompt_config``).
     :param max_depth: The task's ``prompt_config.max_depth`` before the search (unused when ``prompt`` is ``none``).
-    :return: Every suggested value, by ``--params`` key.
+    :return: Every suggested value, by ``--params`` key (see :func:`with_tied_discount`).
     """
     if algo not in SEARCH_SPACES:
         raise ValueError(f"marl tune has no search space for {algo!r}; it searches {', '.join(SEARCH_SPACES)}")
     params = SEARCH_SPACES[algo](trial)
     if prompt != PROMPT_NONE:
         params.update(PROMPT_SPACES[algo](trial, prompt, max_depth))
-    return params
+    return with_tied_discount(params, prompt)
+
+
+def with_tied_discount(params: dict[str, Any], prompt: str) -> dict[str, Any]:
+    """
+    :param params: A trial's values by ``--params`` key (as :func:`suggest` returns them, or Optuna stores them).
+    :param prompt: ``none``, ``tree`` or ``pool``.
+    :return: The same, with a prompted run's ``prompt_config.gamma`` set to the searched ``gamma``: the tree and
+        the pool rank, and the value bound reads, returns discounted as the learner discounts.
+    """
+    if prompt == PROMPT_NONE or "gamma" not in params:
+        return params
+    return {**params, PROMPT_PREFIX + "gamma": params["gamma"]}

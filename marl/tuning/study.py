@@ -23,7 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from marl.experiment import make_eval_callback, make_model, nest_params, resolve_run_config, run_hyperparameters
 from marl.registry import PROMPT_NONE
 from marl.run_folder import EpisodeCountCallback, RunConfig, configure_run_logger, create_run_folder, write_run_config
-from marl.tuning.spaces import suggest
+from marl.tuning.spaces import suggest, with_tied_discount
 from marl.zoo_config import conf_file
 from sb3_ctx.common.files import write_atomically
 
@@ -213,7 +213,11 @@ def best_entry(study: optuna.Study, settings: TuneSettings) -> dict[str, Any]:
     """
     best = study.best_trial
     hyperparameters, _ = run_hyperparameters(
-        settings.algo, settings.env, settings.prompt, conf_file(settings.conf), nest_params(best.params)
+        settings.algo,
+        settings.env,
+        settings.prompt,
+        conf_file(settings.conf),
+        nest_params(with_tied_discount(best.params, settings.prompt)),
     )
     return {settings.env: {"n_timesteps": settings.n_timesteps, **hyperparameters}}
 
