@@ -1,6 +1,8 @@
 # QMIX + tree on lbf-8x8-2p-2f-coop as `marl tune` found it: the best of 16 trials
 # of 100k env steps (seed 0), results/prompting-pays-lbf-tuned/tune/tree/best.yml, copied unchanged below
 # (every value resolved). Used by the profile prompting-pays-lbf-tuned-tree.
+# Its prompt_config.gamma (0.99) is not its gamma (0.95), so its value bound is optimistic, not a lower bound;
+# kept as the study ran it so that the results set can be remade (QMIX warns about it; see the LBF tuned reading).
 # marl tune: the best of 16 finished trials (trial 10, mean evaluation return 0.271)
 # of qmix prompt=tree on lbf-8x8-2p-2f-coop, 100000 steps per trial, seed 0, base marl/zoo_configs/qmix.yml.
 #   marl train --algo qmix --env lbf-8x8-2p-2f-coop --prompt tree --conf <this file> [-n STEPS: n_timesteps below is the trials' budget]
