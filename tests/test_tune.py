@@ -90,7 +90,7 @@ def test_a_prompted_multi_agent_study_searches_the_learning_mechanisms_at_the_ta
     assert 0.0 in seen["margin_loss"] and 0.0 in seen["value_bound"] and len(seen["value_bound"]) == 3
 
 
-def test_a_prompted_trial_discounts_the_tree_as_its_learner_and_so_does_the_best_entry(tmp_path):
+def test_a_prompted_trial_discounts_the_tree_as_its_learner_and_so_does_the_best_entry():
     from marl.tuning.study import best_entry
 
     settings = _settings("qmix", "spread-3", "tree")

@@ -25,10 +25,12 @@ from marl.bench.aggregate import (
     mean_std,
     seed_curve,
     share_of_range,
+    speedup,
     threshold_return,
     values_at,
 )
 from marl.bench.plan import load_plan
+from marl.bench.report_tables import NO_VALUE, format_mean_std, format_steps
 
 
 def reference(results: Path, name: str, task: str) -> float:
@@ -37,7 +39,7 @@ def reference(results: Path, name: str, task: str) -> float:
 
 
 def selects(segment: str, run_id: str) -> bool:
-    """:return: Whether a row ``DIR@segment`` takes the run: its ablation's ``KEY=VALUE`` folder, else main-grid runs."""
+    """:return: Whether a row ``DIR@segment`` takes the run: its ablation's ``KEY=VALUE`` folder, else the main grid."""
     return f"/{segment}/" in run_id if segment else "=" not in run_id
 
 
@@ -45,7 +47,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True)
     parser.add_argument("--step", type=int, required=True, help="the final evaluation step")
-    parser.add_argument("--row", action="append", required=True, help="NAME=RESULTS_DIR[@KEY=VALUE]: a set's main grid, or one ablation value's runs")
+    parser.add_argument(
+        "--row", action="append", required=True, help="NAME=DIR[@KEY=VALUE]: a set's main grid, or one ablation value"
+    )
     parser.add_argument("--baseline", required=True, help="the row the candidate must beat")
     parser.add_argument("--candidate", required=True)
     parser.add_argument("--out", type=Path, required=True, help="writes OUT.json and OUT.md")
@@ -53,7 +57,7 @@ def main() -> None:
     sets = dict(row.split("=", 1) for row in args.row)
     first = Path(sets[args.baseline])
     random_return, heuristic_return = reference(first, "random", args.task), reference(first, "heuristic", args.task)
-    rows = {}
+    rows, curves_by_row = {}, {}
     for name, source in sets.items():
         folder, _, segment = source.partition("@")
         runs = load_runs(Path(folder), load_plan(folder))
@@ -62,27 +66,28 @@ def main() -> None:
         if len(methods) != 1:
             raise SystemExit(f"{source} selects {len(methods)} methods on {args.task}; a row is one method")
         curves = [run.eval_curve for run in runs.values()]
-        final = mean_std(values_at(curves, args.step))
+        finals = values_at(curves, args.step)
+        final = mean_std(finals)
         assert final is not None, f"{folder} has no run of {args.task} at step {args.step}"
         cpu = [run.cpu_s / run.steps_trained * 1000 for run in runs.values() if run.cpu_s and run.steps_trained]
         rows[name] = {
             "seeds": sorted(run.spec.seed for run in runs.values()),
             "final_mean": final[0],
             "final_std": final[1],
-            "final_by_seed": values_at(curves, args.step).tolist(),
+            "final_by_seed": finals.tolist(),
             "share_of_range": share_of_range(final[0], random_return, heuristic_return),
             "cpu_s_per_1k_steps": sum(cpu) / len(cpu) if cpu else None,
-            "curve": seed_curve(curves),
         }
+        curves_by_row[name] = seed_curve(curves)
     better = max(rows[args.baseline]["final_mean"], rows[args.candidate]["final_mean"])
     threshold = threshold_return(random_return, better, fraction=THRESHOLD_FRACTION)
-    for row in rows.values():
-        curve = row.pop("curve")
+    for name, row in rows.items():
+        curve = curves_by_row[name]
         row["steps_to_threshold"] = None if threshold is None else first_step_reaching(curve, threshold)
         row["seed_mean_curve"] = curve.to_dict()
     base, cand = rows[args.baseline], rows[args.candidate]
-    half = base["steps_to_threshold"] is not None and cand["steps_to_threshold"] is not None
-    half = half and cand["steps_to_threshold"] <= 0.5 * base["steps_to_threshold"]
+    ratio = speedup(base["steps_to_threshold"], cand["steps_to_threshold"])
+    half = ratio is not None and ratio >= 2.0
     no_worse = cand["final_mean"] >= base["final_mean"] - base["final_std"]
     summary = {
         "task": args.task,
@@ -107,13 +112,11 @@ def main() -> None:
         "|---|---|---:|---:|---:|---:|",
     ]
     for name, row in rows.items():
-        steps = "not reached" if row["steps_to_threshold"] is None else f"{row['steps_to_threshold'] / 1000:g}k"
-        share = "–" if row["share_of_range"] is None else f"{row['share_of_range']:.0%}"
-        cpu = "–" if row["cpu_s_per_1k_steps"] is None else f"{row['cpu_s_per_1k_steps']:.2f}"
+        share = NO_VALUE if row["share_of_range"] is None else f"{row['share_of_range']:.0%}"
+        cpu = NO_VALUE if row["cpu_s_per_1k_steps"] is None else f"{row['cpu_s_per_1k_steps']:.2f}"
         seeds = ",".join(map(str, row["seeds"]))
-        lines.append(
-            f"| {name} | {seeds} | {row['final_mean']:.3f} ± {row['final_std']:.3f} | {share} | {steps} | {cpu} |"
-        )
+        final = format_mean_std((row["final_mean"], row["final_std"]), digits=3)
+        lines.append(f"| {name} | {seeds} | {final} | {share} | {format_steps(row['steps_to_threshold'])} | {cpu} |")
     verdict = "pays" if summary["pays"] else "does not pay"
     lines += [
         "",
