@@ -15,11 +15,11 @@ load average is printed with the tables.
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import time
 
 import numpy as np
+from machine_load import load_average  # a sibling module: this folder is on sys.path when run as a script
 
 from sb3_ctx.envs import MultiAgentTask, make_task, make_vec_task
 from sb3_ctx.envs.vector import VecMultiAgentTask
@@ -118,15 +118,6 @@ def measure_vector(
     return statistics.median(raw_rates), medians, n_episodes * limit
 
 
-def _load() -> str:
-    """The 1, 5 and 15 minute load averages and the CPU count, for the record."""
-    try:
-        loads = ", ".join(f"{load:.2f}" for load in os.getloadavg())
-    except OSError:  # not on every platform
-        loads = "n/a"
-    return f"load average {loads} on {os.cpu_count()} CPUs"
-
-
 def measure(task_id: str, steps: int, runs: int, seed: int = 0) -> tuple[float, float, int]:
     """
     Median steps per CPU second of the bare parallel env and of the adapter.
@@ -173,7 +164,7 @@ def main(argv: list[str] | None = None) -> None:
         "--tables", choices=("adapter", "vector", "both"), default="both", help="which comparison to run"
     )
     args = parser.parse_args(argv)
-    print(f"Joint steps per CPU second, random actions, median of {args.runs} runs; at the start: {_load()}\n")
+    print(f"Joint steps per CPU second, random actions, median of {args.runs} runs; at the start: {load_average()}\n")
     if args.tables in ("adapter", "both"):
         print("| task | steps/run | parallel env (mpe2) | MultiAgentTask | adapter / raw |")
         print("|---|---:|---:|---:|---:|")
@@ -192,7 +183,7 @@ def main(argv: list[str] | None = None) -> None:
             gains = " | ".join(f"{vector[n] / raw:.1f}" for n in VECTOR_N_ENVS)
             print(f"| {task_id} | {n_steps} | {raw:,.0f} | {rates} | {gains} |")
         print()
-    print(f"At the end: {_load()}")
+    print(f"At the end: {load_average()}")
 
 
 if __name__ == "__main__":

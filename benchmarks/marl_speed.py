@@ -24,6 +24,8 @@ import statistics
 import subprocess
 import sys
 
+from machine_load import load_average  # a sibling module: this folder is on sys.path when run as a script
+
 BACKENDS = ("mpe2", "vector")
 BACKEND_CONFIGS = [
     (algo, "spread-3", n_envs, "none", backend)
@@ -139,12 +141,6 @@ def prompting_table(steps: int, repeats: int, backend: str) -> list[str]:
             f"{tree['max_rss_mb']:.0f} |"
         )
     return lines
-
-
-def load_average() -> str:
-    """:return: ``uptime``'s three load averages and the CPU count."""
-    one, five, fifteen = os.getloadavg()
-    return f"load average {one:.2f}, {five:.2f}, {fifteen:.2f} on {os.cpu_count()} CPUs"
 
 
 def main() -> None:

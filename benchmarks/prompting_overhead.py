@@ -23,7 +23,7 @@ import statistics
 import subprocess
 import sys
 
-from marl_speed import load_average  # the sibling benchmark's (this folder is on sys.path when run as a script)
+from machine_load import load_average  # a sibling module: this folder is on sys.path when run as a script
 
 CHILD = """
 import json, sys, time

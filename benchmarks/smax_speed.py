@@ -13,12 +13,12 @@ process CPU time (all of jax's threads), so other load on a shared machine falls
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import time
 from typing import Any
 
 import numpy as np
+from machine_load import load_average  # a sibling module: this folder is on sys.path when run as a script
 
 from sb3_ctx.envs import make_vec_task
 
@@ -96,12 +96,6 @@ def measure(map_name: str, steps: int, runs: int, seed: int = 0) -> tuple[float,
     return statistics.median(loop_rates), {n: statistics.median(rates) for n, rates in our_rates.items()}
 
 
-def _load() -> str:
-    """The 1, 5 and 15 minute load averages and the CPU count, for the record."""
-    loads = ", ".join(f"{load:.2f}" for load in os.getloadavg())
-    return f"load average {loads} on {os.cpu_count()} CPUs"
-
-
 def main(argv: list[str] | None = None) -> None:
     """
     Print the table.
@@ -113,7 +107,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=300, help="steps per run of each")
     parser.add_argument("--runs", type=int, default=3, help="runs of each; the median is reported")
     args = parser.parse_args(argv)
-    print(f"SMAX joint steps per CPU second, random available actions, median of {args.runs} runs; {_load()}\n")
+    print(f"SMAX joint steps per CPU second, random available actions, median of {args.runs} runs; {load_average()}\n")
     ours = " | ".join(f"ours x{n}" for n in N_ENVS)
     ratios = " | ".join(f"x{n} / jaxmarl" for n in N_ENVS)
     print(f"| map | jaxmarl loop | {ours} | {ratios} |")
@@ -123,7 +117,7 @@ def main(argv: list[str] | None = None) -> None:
         rates = " | ".join(f"{our_rate[n]:,.0f}" for n in N_ENVS)
         gains = " | ".join(f"{our_rate[n] / loop_rate:.1f}" for n in N_ENVS)
         print(f"| smax-{map_name} | {loop_rate:,.0f} | {rates} | {gains} |")
-    print(f"\nAt the end: {_load()}")
+    print(f"\nAt the end: {load_average()}")
 
 
 if __name__ == "__main__":

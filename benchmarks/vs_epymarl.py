@@ -72,6 +72,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from machine_load import load_average  # a sibling module: this folder is on sys.path when run as a script
+
 from sb3_ctx.envs import lbf, rware
 from sb3_ctx.envs.family import TaskSpec
 from sb3_ctx.envs.suite import parse_task_id
@@ -610,12 +612,6 @@ def pick_cores(pin: bool) -> list[int | None]:
     return cores[:2]
 
 
-def load_average() -> str:
-    """:return: The 1/5/15-minute load averages and the core count, as ``uptime`` prints them."""
-    one, five, fifteen = os.getloadavg()
-    return f"{one:.2f}, {five:.2f}, {fifteen:.2f} ({os.cpu_count()} cores)"
-
-
 # ---- report ----------------------------------------------------------------------------------------------
 
 
@@ -774,7 +770,7 @@ def main(argv: list[str] | None = None) -> int:
             before_runs = sacred_runs(epymarl_root)
             load_before = load_average()
             cores_used = f"epymarl on core {pair_core[0]}, ours on core {pair_core[1]}"
-            print(f"{algo} seed {seed}: {cores_used}; load {load_before}")
+            print(f"{algo} seed {seed}: {cores_used}; {load_before}")
             run_pair(children, [epymarl_root, out], args.poll, log_dir)
             loads.append({"pair": f"{algo} seed {seed}", "before": load_before, "after": load_average()})
             for child in children:
@@ -792,10 +788,10 @@ def main(argv: list[str] | None = None) -> int:
                 summary.steps_per_s = summary.train_steps / summary.child.wall_s
             pairs.append((epymarl, ours))
             walls = f"epymarl {epymarl.child.wall_s:.1f} s, ours {ours.child.wall_s:.1f} s"
-            print(f"  done: {walls}; load {loads[-1]['after']}")
+            print(f"  done: {walls}; {loads[-1]['after']}")
     table = format_table(pairs, milestones, task)
     notes = format_notes(pairs, check, task)
-    load_lines = "\n".join(f"load {load['pair']}: before {load['before']}; after {load['after']}" for load in loads)
+    load_lines = "\n".join(f"{load['pair']}: before, {load['before']}; after, {load['after']}" for load in loads)
     report = f"epymarl {revision}; {task.task_id} ({task.key}); {args.steps} steps; "
     report += f"tests every {args.eval_freq} steps, {args.eval_episodes} episodes\n\n{table}\n\n{notes}\n{load_lines}\n"
     print("\n" + report)
