@@ -105,6 +105,9 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         the Q-values' extrapolation (RLPD, Ball et al. 2023); off by default.
     :param share_agent_network: One agent network for every agent, told apart by the id one-hot (pymarl's, the
         default); ``False`` gives each agent a network of its own (epymarl's non-shared agents).
+    :param n_step: Steps of reward before the TD target bootstraps (1: one-step Q-learning, pymarl's; ``n``:
+        uncorrected n-step returns, as in Rainbow, Hessel et al. 2018). A prompted run may set it as
+        ``prompt_config.n_step`` instead; setting both to different values is an error.
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -151,6 +154,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         time_limit_bootstrap: bool = True,
         layer_norm: bool = False,
         share_agent_network: bool = True,
+        n_step: int = 1,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -168,6 +172,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             _check_int(name, value, minimum)
         _check_int("train_every_episodes", train_every_episodes, 1, allow_none=True)
         _check_int("gradient_steps", gradient_steps, 1)
+        _check_int("n_step", n_step, 1)
         _check_float("learning_rate", learning_rate, 0.0, math.inf, low_open=True)
         _check_float("max_grad_norm", max_grad_norm, 0.0, math.inf, low_open=True)
         if optimizer not in OPTIMIZERS:
@@ -223,6 +228,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.time_limit_bootstrap = time_limit_bootstrap
         self.layer_norm = layer_norm
         self.share_agent_network = share_agent_network
+        self.n_step = n_step
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -235,6 +241,9 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             if isinstance(prompt_config, PromptConfig)
             else PromptConfig.from_dict(prompt_config)
         )
+        prompted_n_step = 1 if self.prompt_config is None else self.prompt_config.n_step
+        if n_step != 1 and prompted_n_step not in (1, n_step):
+            raise ValueError(f"n_step={n_step} and prompt_config.n_step={prompted_n_step} differ; set one of them")
         bounded = self.prompt_config is not None and self.prompt_config.value_bound > 0.0
         if prompt == "pool" and bounded:
             raise ValueError("prompt_config.value_bound reads the tree's returns: it needs prompt='tree', not 'pool'")
@@ -308,12 +317,12 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.runner = ParallelRunner(envs, self.controller, prompter=self.prompter)
 
     def _guided_learning(self) -> dict[str, Any]:
-        """The learner's settings for what the predictor chose (none without prompting: the learner's defaults)."""
+        """The learner's n-step returns and its settings for what the predictor chose (their defaults unprompted)."""
         config = self.prompt_config
         if config is None:
-            return {}
+            return {"n_step": self.n_step}
         return {
-            "n_step": config.n_step,
+            "n_step": max(config.n_step, self.n_step),  # at most one of them differs from 1
             "prefix_in_td": config.prefix_in_td,
             "margin_loss": config.margin_loss,
             "margin": config.margin,
@@ -636,6 +645,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "time_limit_bootstrap": self.time_limit_bootstrap,
             "layer_norm": self.layer_norm,
             "share_agent_network": self.share_agent_network,
+            "n_step": self.n_step,
         }
 
     def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from marl import QMIX
+from marl import IQL, QMIX, VDN
 from marl.callbacks import MultiAgentEvalCallback
 from marl.controller import MultiAgentController
 from marl.experiment import parse_params, run_hyperparameters
@@ -62,6 +62,27 @@ def test_the_learner_uses_n_step_targets():
     assert not th.allclose(
         random_learner(n_step=3).compute_td(batch).targets, random_learner().compute_td(batch).targets
     )
+
+
+@pytest.mark.parametrize("algo", [IQL, VDN, QMIX])
+def test_a_plain_learner_takes_n_step_and_keeps_it_through_save_and_load(algo, tmp_path):
+    assert algo("spread-3", seed=0, hidden_dim=8).learner.n_step == 1
+    model = algo("spread-3", seed=0, hidden_dim=8, n_step=3)
+    assert model.learner.n_step == 3
+    model.save(tmp_path / "model.zip")
+    assert algo.load(tmp_path / "model.zip").learner.n_step == 3
+    with pytest.raises(ValueError, match="n_step"):
+        algo("spread-3", n_step=0)
+
+
+def test_a_prompted_run_takes_n_step_from_either_place_but_not_two_values():
+    def prompted(**kwargs):
+        return QMIX("spread-3", seed=0, hidden_dim=8, prompt="tree", **kwargs).learner.n_step
+
+    assert prompted(n_step=3) == prompted(prompt_config={"n_step": 3}) == 3
+    assert prompted(n_step=3, prompt_config={"n_step": 3}) == 3
+    with pytest.raises(ValueError, match="n_step=3 and prompt_config.n_step=2 differ"):
+        prompted(n_step=3, prompt_config={"n_step": 2})
 
 
 # ---- TD weight of the predictor's steps ------------------------------------------------------------------
