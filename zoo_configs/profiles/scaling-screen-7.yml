@@ -11,7 +11,8 @@
 # (the new `n_step` option) learn faster than stage 4's one-step VDN (-490 +- 10 at 300k, same seeds, settings
 # and code). Rows: n_step 3 and 5; and, for the same hypothesis by another road, target updates 4x as often
 # (every 400 episodes, 50 updates; the `scaling` profile left 200 episodes because QMIX diverged with it). The
-# main grid is stage 4's row again, on the code with `n_step`: its curve must repeat stage 4's to the digit.
+# main grid is stage 4's row: its three runs are copied in from results/scaling-screen-4 (same settings); that the
+# code with `n_step` repeats them was checked on seed 0 over its first 20k steps (the reading says how).
 # Decision (replacing stage 6's, which had not yet been applied): of stages 6 and 7, the row with the best seed
 # mean at 300k goes to 1M on seeds 3-5 (never run), provided it beats -490 by more than the larger of the two
 # rows' seed std; otherwise stage 5's row (VDN at width 128, one gradient step) does.
