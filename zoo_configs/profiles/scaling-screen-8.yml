@@ -10,12 +10,14 @@
 # Hypothesis: they act on different limits (how far a target reaches, how often it moves, how many updates), so
 # each adds to 3-step returns. The main grid is stage 7's 3-step row: its runs are copied in from
 # results/scaling-screen-7 (same settings). Rows: 3-step returns plus target updates every 400 episodes; 3-step
-# returns plus two gradient steps. A row that beats the main grid by more than the larger seed std is the
-# candidate for the next confirmation at 1M (seeds 6-8, never run).
+# returns plus two gradient steps. And QMIX at width 128 with 3-step returns (the issue's bar is set for QMIX; its
+# one-step row: -511 +- 4, stage 2), added after the first minute of the first run and before any result. A
+# row that beats the main grid's VDN by more than the larger seed std is the candidate for the next
+# confirmation at 1M (seeds 6-8, never run).
 name: scaling-screen-8
 budget: 300000
 seeds: [0, 1, 2]
-algos: [vdn]
+algos: [vdn, qmix]
 prompts: [none]
 tasks: [spread-10]
 eval_freq: 20000
