@@ -1,16 +1,20 @@
 """
-Steps and wall-clock to the spread-3 threshold for plain QMIX with 1, 8 and 32 envs side by side.
+Steps and wall-clock to the spread-3 threshold for plain QMIX with 1, 8, 16 and 32 envs side by side.
 
 More envs per step means fewer gradient steps per env step (one per rollout of ``n_envs`` episodes, as
-pymarl's parallel runner); ``gradient_steps`` restores them. Each configuration is trained by ``marl train``
-(one thread) for every seed, two processes at a time; the threshold is 90 % of the way from the random policy
-(-79.24, the committed results' figure) to the n_envs 1 mpe2 run's final seed-mean return; wall-clock to
+pymarl's parallel runner); ``gradient_steps`` restores them, and n-step returns (``n_step``) carry a reward
+back further per update. Each configuration is trained by ``marl train`` (one thread) for every seed, two
+processes at a time. The threshold is 90 % of the way from the random policy (-79.24, the committed results'
+figure) to the n_envs 1 mpe2 run's final seed-mean return, or ``--threshold`` when given (-64.7 is that figure
+on seeds 0-2, which lets other seeds be judged by the same bar without the slow reference run). Wall-clock to
 threshold is the seed-mean elapsed training time (``time/time_elapsed``, interpolated) at the first evaluation
 where the seed-mean return reaches it. Evaluation time (20 episodes every 2500 steps) is included.
 
 ::
 
     python benchmarks/wallclock_to_threshold.py --out /tmp/wallclock [--seeds 0 1 2] [-n 50000]
+    python benchmarks/wallclock_to_threshold.py --out /tmp/wallclock --threshold -64.7 \
+        --configs "n_envs 32, vector, 8 grad steps" --seeds 3 4
 """
 
 from __future__ import annotations
@@ -28,22 +32,28 @@ import numpy as np
 from marl.run_folder import read_evaluations, read_progress
 
 RANDOM_RETURN = -79.24  # spread-3, 200 uniform-random episodes (results/quick/random_policy.json)
-CONFIGS = [  # (label, n_envs, env_backend, gradient_steps)
-    ("n_envs 1, mpe2", 1, "mpe2", 1),
-    ("n_envs 8, vector", 8, "vector", 1),
-    ("n_envs 8, vector, 8 grad steps", 8, "vector", 8),
-    ("n_envs 32, vector, 8 grad steps", 32, "vector", 8),
-    ("n_envs 32, vector, 32 grad steps", 32, "vector", 32),
-]
+REFERENCE = "n_envs 1, mpe2"
+CONFIGS = {  # label: (n_envs, env_backend, gradient_steps, n_step)
+    REFERENCE: (1, "mpe2", 1, 1),
+    "n_envs 8, vector": (8, "vector", 1, 1),
+    "n_envs 8, vector, 8 grad steps": (8, "vector", 8, 1),
+    "n_envs 32, vector, 8 grad steps": (32, "vector", 8, 1),
+    "n_envs 32, vector, 32 grad steps": (32, "vector", 32, 1),
+    "n_envs 8, vector, 8 grad steps, 3-step returns": (8, "vector", 8, 3),
+    "n_envs 16, vector, 8 grad steps, 3-step returns": (16, "vector", 8, 3),
+    "n_envs 32, vector, 8 grad steps, 3-step returns": (32, "vector", 8, 3),
+    "n_envs 32, vector, 8 grad steps, 5-step returns": (32, "vector", 8, 5),
+}
 
 
-def train(out: Path, label: str, n_envs: int, backend: str, grad_steps: int, seed: int, steps: int) -> Path:
+def train(out: Path, label: str, seed: int, steps: int) -> Path:
     """Train one run (skipped when its folder already has evaluations up to ``steps``); :return: its folder."""
+    n_envs, backend, grad_steps, n_step = CONFIGS[label]
     root = out / label.replace(", ", "_").replace(" ", "-") / f"seed{seed}"
     folders = sorted(root.glob("qmix/spread-3_*"))
     done = folders and (e := read_evaluations(folders[-1])) is not None and e.timesteps[-1] >= steps
     if not done:
-        params = [f"env_backend:{backend}", f"gradient_steps:{grad_steps}"]
+        params = [f"env_backend:{backend}", f"gradient_steps:{grad_steps}", f"n_step:{n_step}"]
         command = [sys.executable, "-m", "marl", "train", "--algo", "qmix", "--env", "spread-3", "--seed", str(seed)]
         command += ["-n", str(steps), "--n-envs", str(n_envs), "-f", str(root), "--eval-freq", "2500"]
         command += ["--eval-episodes", "20", "--save-freq", "0", "--num-threads", "1", "--params", *params]
@@ -75,26 +85,33 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("-n", "--steps", type=int, default=50_000)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--configs", nargs="+", choices=list(CONFIGS), default=list(CONFIGS), metavar="LABEL")
+    parser.add_argument("--threshold", type=float, help="a fixed threshold in place of the reference run's")
     args = parser.parse_args()
+    if args.threshold is None and REFERENCE not in args.configs:
+        parser.error(f"without --threshold the configurations must include the reference {REFERENCE!r}")
     load_before = os.getloadavg()
     start = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
         futures = {
-            (config[0], seed): pool.submit(train, args.out, *config, seed, args.steps)
-            for config in CONFIGS
+            (label, seed): pool.submit(train, args.out, label, seed, args.steps)
+            for label in args.configs
             for seed in args.seeds
         }
         folders = {key: future.result() for key, future in futures.items()}
-    results = {label: curves([folders[(label, s)] for s in args.seeds]) for label, *_ in CONFIGS}
-    _, reference, _ = results[CONFIGS[0][0]]
-    threshold = RANDOM_RETURN + 0.9 * (reference[-1] - RANDOM_RETURN)
+    results = {label: curves([folders[(label, s)] for s in args.seeds]) for label in args.configs}
+    if args.threshold is None:
+        _, reference, _ = results[REFERENCE]
+        threshold = RANDOM_RETURN + 0.9 * (reference[-1] - RANDOM_RETURN)
+    else:
+        threshold = args.threshold
     print(
         f"plain QMIX, spread-3, seeds {args.seeds}, {args.steps} steps; threshold {threshold:.2f}; "
         f"load {load_before[0]:.1f} before, {os.getloadavg()[0]:.1f} after; {time.perf_counter() - start:.0f} s"
     )
     print("| configuration | steps to threshold | wall-clock to threshold (s) | final return | total wall (s) |")
     print("|---|---:|---:|---:|---:|")
-    for label, *_ in CONFIGS:
+    for label in args.configs:
         steps, mean, seconds = results[label]
         reached = np.flatnonzero(mean >= threshold)
         hit_steps = f"{steps[reached[0]] / 1000:g}k" if len(reached) else "not reached"
