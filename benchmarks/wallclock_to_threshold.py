@@ -29,31 +29,44 @@ from pathlib import Path
 
 import numpy as np
 
-from marl.run_folder import read_evaluations, read_progress
+from marl.run_folder import FINAL_MODEL_FILE, read_evaluations, read_progress
 
+EPISODE_STEPS = 25  # spread-3's time limit: a rollout of n_envs episodes is n_envs * 25 env steps
 RANDOM_RETURN = -79.24  # spread-3, 200 uniform-random episodes (results/quick/random_policy.json)
 REFERENCE = "n_envs 1, mpe2"
-CONFIGS = {  # label: (n_envs, env_backend, gradient_steps, n_step)
-    REFERENCE: (1, "mpe2", 1, 1),
-    "n_envs 8, vector": (8, "vector", 1, 1),
-    "n_envs 8, vector, 8 grad steps": (8, "vector", 8, 1),
-    "n_envs 32, vector, 8 grad steps": (32, "vector", 8, 1),
-    "n_envs 32, vector, 32 grad steps": (32, "vector", 32, 1),
-    "n_envs 8, vector, 8 grad steps, 3-step returns": (8, "vector", 8, 3),
-    "n_envs 16, vector, 8 grad steps, 3-step returns": (16, "vector", 8, 3),
-    "n_envs 32, vector, 8 grad steps, 3-step returns": (32, "vector", 8, 3),
-    "n_envs 32, vector, 8 grad steps, 5-step returns": (32, "vector", 8, 5),
+FAST = {"env_backend": "vector", "gradient_steps": 8}  # the vector backend with 8 gradient steps per rollout
+CONFIGS = {  # label: (n_envs, QMIX hyperparameters over the zoo's spread-3 entry)
+    REFERENCE: (1, {"env_backend": "mpe2"}),
+    "n_envs 8, vector": (8, {"env_backend": "vector"}),
+    "n_envs 8, vector, 8 grad steps": (8, FAST),
+    "n_envs 32, vector, 8 grad steps": (32, FAST),
+    "n_envs 32, vector, 32 grad steps": (32, {**FAST, "gradient_steps": 32}),
+    "n_envs 8, vector, 8 grad steps, 3-step returns": (8, {**FAST, "n_step": 3}),
+    "n_envs 16, vector, 8 grad steps, 3-step returns": (16, {**FAST, "n_step": 3}),
+    "n_envs 32, vector, 8 grad steps, 3-step returns": (32, {**FAST, "n_step": 3}),
+    "n_envs 32, vector, 8 grad steps, 5-step returns": (32, {**FAST, "n_step": 5}),
+    "n_envs 32, vector, 8 grad steps, 3-step returns, epsilon over 25k": (
+        32,
+        {**FAST, "n_step": 3, "epsilon_anneal_time": 25_000},
+    ),
+    "n_envs 32, vector, 8 grad steps, 3-step returns, epsilon over 25k, lr 1e-3": (
+        32,
+        {**FAST, "n_step": 3, "epsilon_anneal_time": 25_000, "learning_rate": 1e-3},
+    ),
+    "n_envs 32, vector, 4 grad steps, 3-step returns, epsilon over 25k": (
+        32,
+        {**FAST, "gradient_steps": 4, "n_step": 3, "epsilon_anneal_time": 25_000},
+    ),
 }
 
 
 def train(out: Path, label: str, seed: int, steps: int) -> Path:
-    """Train one run (skipped when its folder already has evaluations up to ``steps``); :return: its folder."""
-    n_envs, backend, grad_steps, n_step = CONFIGS[label]
+    """Train one run (skipped when its folder holds a finished run's model); :return: its folder."""
+    n_envs, hyperparameters = CONFIGS[label]
     root = out / label.replace(", ", "_").replace(" ", "-") / f"seed{seed}"
     folders = sorted(root.glob("qmix/spread-3_*"))
-    done = folders and (e := read_evaluations(folders[-1])) is not None and e.timesteps[-1] >= steps
-    if not done:
-        params = [f"env_backend:{backend}", f"gradient_steps:{grad_steps}", f"n_step:{n_step}"]
+    if not (folders and (folders[-1] / FINAL_MODEL_FILE).is_file()):
+        params = [f"{key}:{value}" for key, value in hyperparameters.items()]
         command = [sys.executable, "-m", "marl", "train", "--algo", "qmix", "--env", "spread-3", "--seed", str(seed)]
         command += ["-n", str(steps), "--n-envs", str(n_envs), "-f", str(root), "--eval-freq", "2500"]
         command += ["--eval-episodes", "20", "--save-freq", "0", "--num-threads", "1", "--params", *params]
@@ -109,14 +122,22 @@ def main() -> None:
         f"plain QMIX, spread-3, seeds {args.seeds}, {args.steps} steps; threshold {threshold:.2f}; "
         f"load {load_before[0]:.1f} before, {os.getloadavg()[0]:.1f} after; {time.perf_counter() - start:.0f} s"
     )
-    print("| configuration | steps to threshold | wall-clock to threshold (s) | final return | total wall (s) |")
-    print("|---|---:|---:|---:|---:|")
+    print(
+        "| configuration | steps to threshold | gradient steps to threshold | wall-clock to threshold (s) "
+        "| final return | total wall (s) |"
+    )
+    print("|---|---:|---:|---:|---:|---:|")
     for label in args.configs:
         steps, mean, seconds = results[label]
+        n_envs, hyperparameters = CONFIGS[label]
         reached = np.flatnonzero(mean >= threshold)
-        hit_steps = f"{steps[reached[0]] / 1000:g}k" if len(reached) else "not reached"
-        hit_time = f"{seconds[reached[0]]:.1f}" if len(reached) else "-"
-        print(f"| {label} | {hit_steps} | {hit_time} | {mean[-1]:.1f} | {seconds[-1]:.1f} |")
+        if len(reached):
+            rollouts = steps[reached[0]] // (n_envs * EPISODE_STEPS)
+            hit = f"{steps[reached[0]] / 1000:g}k | {rollouts * hyperparameters.get('gradient_steps', 1)} "
+            hit += f"| {seconds[reached[0]]:.1f}"
+        else:
+            hit = "not reached | - | -"
+        print(f"| {label} | {hit} | {mean[-1]:.1f} | {seconds[-1]:.1f} |")
 
 
 if __name__ == "__main__":
