@@ -31,7 +31,6 @@ import numpy as np
 
 from marl.run_folder import FINAL_MODEL_FILE, read_evaluations, read_progress
 
-EPISODE_STEPS = 25  # spread-3's time limit: a rollout of n_envs episodes is n_envs * 25 env steps
 RANDOM_RETURN = -79.24  # spread-3, 200 uniform-random episodes (results/quick/random_policy.json)
 REFERENCE = "n_envs 1, mpe2"
 FAST = {"env_backend": "vector", "gradient_steps": 8}  # the vector backend with 8 gradient steps per rollout
@@ -76,20 +75,22 @@ def train(out: Path, label: str, seed: int, steps: int) -> Path:
     return folders[-1]
 
 
-def curves(folders: list[Path]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:return: Evaluation steps, seed-mean return and seed-mean elapsed seconds at those steps."""
-    returns, seconds = [], []
+def logged_at(progress: dict[str, np.ndarray], column: str, timesteps: np.ndarray) -> np.ndarray:
+    """:return: A ``progress.csv`` column interpolated at the given env steps (its empty cells skipped)."""
+    known = ~np.isnan(progress[column])
+    return np.interp(timesteps, progress["time/total_timesteps"][known], progress[column][known])
+
+
+def curves(folders: list[Path]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:return: Evaluation steps and, at those steps, the seed means of return, elapsed seconds and gradient steps."""
+    returns, seconds, updates = [], [], []
     for folder in folders:
         evaluations = read_evaluations(folder)
         progress = read_progress(folder)
-        known = ~np.isnan(progress["time/time_elapsed"])
-        elapsed = np.interp(
-            evaluations.timesteps, progress["time/total_timesteps"][known], progress["time/time_elapsed"][known]
-        )
         returns.append(evaluations.results.mean(axis=1))
-        seconds.append(elapsed)
-    steps = read_evaluations(folders[0]).timesteps
-    return steps, np.mean(returns, axis=0), np.mean(seconds, axis=0)
+        seconds.append(logged_at(progress, "time/time_elapsed", evaluations.timesteps))
+        updates.append(logged_at(progress, "train/n_updates", evaluations.timesteps))
+    return evaluations.timesteps, np.mean(returns, axis=0), np.mean(seconds, axis=0), np.mean(updates, axis=0)
 
 
 def main() -> None:
@@ -114,7 +115,7 @@ def main() -> None:
         folders = {key: future.result() for key, future in futures.items()}
     results = {label: curves([folders[(label, s)] for s in args.seeds]) for label in args.configs}
     if args.threshold is None:
-        _, reference, _ = results[REFERENCE]
+        _, reference, _, _ = results[REFERENCE]
         threshold = RANDOM_RETURN + 0.9 * (reference[-1] - RANDOM_RETURN)
     else:
         threshold = args.threshold
@@ -128,13 +129,11 @@ def main() -> None:
     )
     print("|---|---:|---:|---:|---:|---:|")
     for label in args.configs:
-        steps, mean, seconds = results[label]
-        n_envs, hyperparameters = CONFIGS[label]
+        steps, mean, seconds, updates = results[label]
         reached = np.flatnonzero(mean >= threshold)
         if len(reached):
-            rollouts = steps[reached[0]] // (n_envs * EPISODE_STEPS)
-            hit = f"{steps[reached[0]] / 1000:g}k | {rollouts * hyperparameters.get('gradient_steps', 1)} "
-            hit += f"| {seconds[reached[0]]:.1f}"
+            first = reached[0]
+            hit = f"{steps[first] / 1000:g}k | {updates[first]:.0f} | {seconds[first]:.1f}"
         else:
             hit = "not reached | - | -"
         print(f"| {label} | {hit} | {mean[-1]:.1f} | {seconds[-1]:.1f} |")
