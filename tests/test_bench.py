@@ -88,6 +88,8 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     (wall,) = [row for row in data["wall_clock"] if (row["algo"], row["prompt"]) == ("qmix", "tree")]
     assert wall["cpu_s_per_1k"][0] > 0 and wall["wall_overhead"] > 0 and wall["cpu_overhead"] > 0
     assert wall["peak_rss_mb"][0] > 100 and "peak memory (MB)" in text
+    (ablation,) = data["ablations"].values()
+    assert all(row["cpu_s_per_1k"][0] > 0 for row in ablation) and "| tree nodes | CPU s / 1k steps |" in text
     tree = data["methods"]["spread-3/qmix/tree"]
     assert tree["seeds"] == [0] and tree["prompt_ratio_curve"]["x"][-1] <= 1200
     # An attempt that kept no steps (killed before its first checkpoint, then run again) is not in the cost.

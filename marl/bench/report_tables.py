@@ -240,7 +240,10 @@ def diagnostics_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
 
 
 def ablation_section(report: Report, name: str) -> tuple[str, list[dict[str, Any]]]:
-    """:return: Markdown and rows of one ablation: a row per value, returns at the report steps and more."""
+    """
+    :return: Markdown and rows of one ablation: a row per value, returns at the report steps, the prompting
+        diagnostics and the CPU seconds per 1k steps (``runs.csv``; none for runs copied in from another set).
+    """
     ablation = next(a for a in report.profile.ablations if a.name == name)
     target = report.threshold(ablation.task, ablation.algo)
     columns: list[list[tuple[float, float] | None]] = [[] for _ in report.profile.report_steps]
@@ -257,6 +260,7 @@ def ablation_section(report: Report, name: str) -> tuple[str, list[dict[str, Any
                 "steps_to_threshold": None if curve is None or target is None else first_step_reaching(curve, target),
                 "ratio_mean": report.diagnostic(runs, PROMPT_RATIO, "mean"),
                 "tree_nodes": report.diagnostic(runs, "prompt/tree_nodes", "final"),
+                "cpu_s_per_1k": report.seconds_per_1k(runs, cpu=True),
                 "curve": None if curve is None else curve.to_dict(),
             }
         )
@@ -267,9 +271,10 @@ def ablation_section(report: Report, name: str) -> tuple[str, list[dict[str, Any
         cells += [column[i] for column in formatted]
         cells.append(NO_VALUE if target is None else format_steps(row["steps_to_threshold"]))
         cells += [format_mean_std(row["ratio_mean"], 3), format_mean_std(row["tree_nodes"], 0)]
+        cells.append(format_mean_std(row["cpu_s_per_1k"]))
         lines.append(cells)
     header = ["setting", "seeds", *(f"eval @ {format_steps(s)}" for s in report.profile.report_steps)]
-    header += ["steps to threshold", "prompted-step ratio", "tree nodes"]
+    header += ["steps to threshold", "prompted-step ratio", "tree nodes", "CPU s / 1k steps"]
     what = f"{method_label(ablation.algo, ablation.prompt)} on {ablation.task}"
     goal = NO_VALUE if target is None else f"{target:.2f}"
     text = f"### {ablation.title}\n\n{what}; threshold {goal} (as in the steps-to-threshold table).\n\n"
