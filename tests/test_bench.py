@@ -90,6 +90,9 @@ def test_smoke_grid_runs_skips_resumes_and_reports(tmp_path, capsys):
     assert wall["peak_rss_mb"][0] > 100 and "peak memory (MB)" in text
     (ablation,) = data["ablations"].values()
     assert all(row["cpu_s_per_1k"][0] > 0 for row in ablation) and "| tree nodes | CPU s / 1k steps |" in text
+    (diagnostics,) = [row for row in data["prompting"] if (row["algo"], row["prompt"]) == ("qmix", "tree")]
+    assert list(diagnostics["ratio_at"]) == ["600", "1200"] and 0 < diagnostics["ratio_at"]["600"][0] <= 1
+    assert diagnostics["ratio_at"]["1200"][0] == pytest.approx(diagnostics["ratio_final"][0])
     tree = data["methods"]["spread-3/qmix/tree"]
     assert tree["seeds"] == [0] and tree["prompt_ratio_curve"]["x"][-1] <= 1200
     # An attempt that kept no steps (killed before its first checkpoint, then run again) is not in the cost.

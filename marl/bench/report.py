@@ -397,7 +397,8 @@ class Report:
             "## Prompting diagnostics\n",
             image("ratio", "prompted-step ratio over training"),
             "Prompted-step ratio: steps driven by the predictor / episode length, mean of the last 100 training "
-            "episodes as logged (mean over the run's log rows, and the final value); relay step: the step at "
+            "episodes as logged (mean over the run's log rows, at each report step, and the final value; the "
+            "paper's Fig. 9 plots it as the relay-step ratio); relay step: the step at "
             "which the utility network took over; tree nodes (for the pool: trajectories kept); predictor action "
             "accuracy on its last training routes.\n",
             diag_md + "\n",

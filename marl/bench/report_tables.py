@@ -219,6 +219,8 @@ def diagnostics_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
         row: dict[str, Any] = {"task": task, "algo": algo, "prompt": prompt}
         row["ratio_mean"] = report.diagnostic(runs, PROMPT_RATIO, "mean")
         row["ratio_final"] = report.diagnostic(runs, PROMPT_RATIO, "final")
+        ratio_curves = [curve for curve in (run.column_curve(PROMPT_RATIO) for run in runs) if curve is not None]
+        row["ratio_at"] = {step: mean_std(values_at(ratio_curves, step)) for step in report.profile.report_steps}
         row["relay_step"] = report.diagnostic(runs, "prompt/relay_step", "mean")
         row["tree_nodes"] = report.diagnostic(runs, "prompt/tree_nodes", "final")
         row["predictor_acc"] = report.diagnostic(runs, "prompt/predictor_acc", "final")
@@ -228,14 +230,16 @@ def diagnostics_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
                 task,
                 method_label(algo, prompt),
                 format_mean_std(row["ratio_mean"], 3),
+                *(format_mean_std(ratio, 3) for ratio in row["ratio_at"].values()),
                 format_mean_std(row["ratio_final"], 3),
                 format_mean_std(row["relay_step"], 1),
                 format_mean_std(row["tree_nodes"], 0),
                 format_mean_std(row["predictor_acc"], 3),
             ]
         )
-    header = ["task", "method", "prompted-step ratio (mean)", "(final)", "relay step", "nodes (final)"]
-    header.append("predictor acc (final)")
+    header = ["task", "method", "prompted-step ratio (mean)"]
+    header += [f"@ {format_steps(step)}" for step in report.profile.report_steps]
+    header += ["(final)", "relay step", "nodes (final)", "predictor acc (final)"]
     return markdown_table(header, lines), rows
 
 
