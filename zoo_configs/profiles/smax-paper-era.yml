@@ -18,6 +18,12 @@
 # of plain's steps and ends no worse than plain's mean minus one seed std; a win rate ahead at 500k by more than
 # the larger seed std without that counts as a lead, not a pay. Seeds 0-2 (the paper: 5); a map where either
 # pays is confirmed on unseen seeds 3-7 before any claim.
+# Pilot, before any run of the grid (20k steps of QMIX+tree, paper preset, smax-3s5z, seed 0, outside the grid):
+# the switch hands over after the first step in every episode (relay step 1.0, 1.7 % of the steps prompted). The
+# predictor's next observations are 0.15-0.42 (cosine distance, per agent) from the real ones at step 1, against
+# Table 3's threshold 0.1; an unchanged observation would be 0.12-0.45 away. Expected, then: the paper preset
+# prompts about 2 % of the steps unless its predictor gets much better, which the ratio at 100k and 500k shows;
+# `ours` calibrates its threshold to the predictor's own errors.
 name: smax-paper-era
 conf: paper-era
 budget: 500000                # the paper's 500k column; its 1.5M needs `--budget 1500000`
