@@ -32,6 +32,7 @@ from typing_extensions import Self
 from marl.controller import LinearSchedule, MultiAgentController
 from marl.learners import OPTIMIZERS, QLearner
 from marl.modules import QMixer, VDNMixer
+from marl.modules.entity_order import ENTITY_ORDERS, make_entity_order
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
@@ -108,6 +109,9 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     :param n_step: Steps of reward before the TD target bootstraps (1: one-step Q-learning, pymarl's; ``n``:
         uncorrected n-step returns, as in Rainbow, Hessel et al. 2018). A prompted run may set it as
         ``prompt_config.n_step`` instead; setting both to different values is an error.
+    :param entity_order: How each agent's observation is ordered for its network: ``"none"`` (the task's slots,
+        default) or ``"distance"`` (spread-N: landmarks and other agents nearest first, so that the input does
+        not depend on their numbering; :mod:`marl.modules.entity_order`).
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -155,6 +159,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         layer_norm: bool = False,
         share_agent_network: bool = True,
         n_step: int = 1,
+        entity_order: str = "none",
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -198,6 +203,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             raise ValueError(f"prompt must be None or one of {list(PROMPT_MODES)}, got {prompt!r}")
         if prompt is None and prompt_config is not None:
             raise ValueError("prompt_config is given but prompt is None; pass prompt='tree' or prompt='pool'")
+        if entity_order not in ENTITY_ORDERS:
+            raise ValueError(f"entity_order must be one of {list(ENTITY_ORDERS)}, got {entity_order!r}")
         if not isinstance(env_backend, str) or env_backend not in ENV_BACKENDS:
             raise ValueError(f"env_backend must be one of {list(ENV_BACKENDS)}, got {env_backend!r}")
 
@@ -229,6 +236,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.layer_norm = layer_norm
         self.share_agent_network = share_agent_network
         self.n_step = n_step
+        self.entity_order = entity_order
         self.tensorboard_log = tensorboard_log
         self.verbose = verbose
         self.device = get_device(device)
@@ -286,6 +294,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             device=self.device,
             layer_norm=self.layer_norm,
             share_agent_network=self.share_agent_network,
+            entity_order=make_entity_order(self.entity_order, self.task_id),
         )
         self.learner = QLearner(
             self.controller,
@@ -646,6 +655,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "layer_norm": self.layer_norm,
             "share_agent_network": self.share_agent_network,
             "n_step": self.n_step,
+            "entity_order": self.entity_order,
         }
 
     def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:

@@ -16,6 +16,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from marl.modules.agents import SeparateAgentNetworks
+from marl.modules.entity_order import EntityOrder
 from sb3_ctx.common.action_masks import is_available
 from sb3_ctx.common.exploration import GeneratorDraws, epsilon_greedy
 from sb3_ctx.common.networks import RecurrentQNetwork
@@ -59,6 +60,8 @@ class MultiAgentController:
     :param layer_norm: LayerNorm on the agent network's hidden layers (see :class:`RecurrentQNetwork`).
     :param share_agent_network: One network for every agent (the default, pymarl's), or one per agent
         (:class:`~marl.modules.agents.SeparateAgentNetworks`).
+    :param entity_order: How the observation is reordered before it enters the agent network
+        (:mod:`marl.modules.entity_order`); the task's own slots when omitted.
     """
 
     def __init__(
@@ -72,6 +75,7 @@ class MultiAgentController:
         device: th.device | str = "cpu",
         layer_norm: bool = False,
         share_agent_network: bool = True,
+        entity_order: EntityOrder | None = None,
     ) -> None:
         self.n_agents = n_agents
         self.obs_dim = obs_dim
@@ -79,6 +83,7 @@ class MultiAgentController:
         self.obs_agent_id = obs_agent_id
         self.obs_last_action = obs_last_action
         self.device = th.device(device)
+        self.entity_order = entity_order
         input_dim = obs_dim + (n_actions if obs_last_action else 0) + (n_agents if obs_agent_id else 0)
         self.agent: RecurrentQNetwork | SeparateAgentNetworks
         if share_agent_network:
@@ -123,6 +128,8 @@ class MultiAgentController:
             if self.obs_agent_id:
                 buffer[:, self.input_dim - self.n_agents :] = np.tile(np.eye(self.n_agents), (rows // self.n_agents, 1))
             self._step_inputs[rows] = buffer
+        if self.entity_order is not None:
+            obs = self.entity_order.numpy(obs)
         buffer[:, : self.obs_dim] = obs.reshape(rows, self.obs_dim)
         if self.obs_last_action:
             flat = last_actions.reshape(rows)
@@ -211,7 +218,7 @@ class MultiAgentController:
         :return: ``[T + 1, batch * n_agents, input_dim]``.
         """
         steps, batch = obs.shape[0], obs.shape[1]
-        parts = [obs]
+        parts = [obs if self.entity_order is None else self.entity_order(obs)]
         if self.obs_last_action:
             last = obs.new_zeros(steps, batch, self.n_agents, self.n_actions)
             last[1:] = F.one_hot(actions, self.n_actions).to(obs.dtype)
