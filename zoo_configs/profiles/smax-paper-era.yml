@@ -2,7 +2,7 @@
 # qmix_beta settings (zoo_configs/paper-era/qmix.yml, every value sourced there), which the paper's Appendix E
 # names as its baseline, plain against prompted (the paper preset in the main grid, `ours` as the ablation).
 # The `smax` profile runs the same grid with JaxMARL's SMAX settings (width 512, 8 gradient steps per update),
-# about 46 CPU hours on our 2-core machine; this one costs about 6-7. Maps as in `smax` (SMAX has no colossus
+# about 46 CPU hours on our 2-core machine; this one costs about 7-8. Maps as in `smax` (SMAX has no colossus
 # and no medivac): smax-3s5z for 1c3s5z (easy), smax-3s_vs_5z (hard, the paper's map), smax-3s5z_vs_3s6z for
 # MMM2 (super hard). The tree keeps Table 3's depths (25 and 13, given for Spread and Reference); Table 3 has
 # no SMAC column. SMAX's 100-step limit is bootstrapped through, as pymarl's runner does for SMAC's.
@@ -23,7 +23,11 @@
 # predictor's next observations are 0.15-0.42 (cosine distance, per agent) from the real ones at step 1, against
 # Table 3's threshold 0.1; an unchanged observation would be 0.12-0.45 away. Expected, then: the paper preset
 # prompts about 2 % of the steps unless its predictor gets much better, which the ratio at 100k and 500k shows;
-# `ours` calibrates its threshold to the predictor's own errors.
+# `ours` (prompt_style greedy) keeps the paper's switch, so it is expected to hand over at step 1 as well.
+# Added with this note, before any run: one ablation on smax-3s5z, the paper preset with our calibrated switch
+# (`switch_distance: calibrated`, the threshold a quantile of the predictor's own held-out errors), which lets the
+# predictor act for part of each episode; it asks whether prompting pays on SMAX when the switch lets it act.
+# It is judged as the other prompted rows. benchmarks/switch_distances.py gives the step-by-step distances.
 name: smax-paper-era
 conf: paper-era
 budget: 500000                # the paper's 500k column; its 1.5M needs `--budget 1500000`
@@ -62,3 +66,11 @@ ablations:
     seeds: [0, 1, 2]
     param: prompt_config.preset
     values: [paper, ours]
+  switch_3s5z:
+    title: The paper preset's switch, cosine (Table 3) or calibrated (ours), on smax-3s5z
+    algo: qmix
+    prompt: tree
+    task: smax-3s5z
+    seeds: [0, 1, 2]
+    param: prompt_config.switch_distance
+    values: [cosine, calibrated]
