@@ -31,10 +31,13 @@ from sb3_ctx.common.action_masks import is_available
 EPISODE_SEED = 700_000
 
 
-def episode_distances(model: MultiAgentAlgorithm, seed: int, steps: int) -> tuple[list[float], list[float]]:
+def episode_distances(
+    model: MultiAgentAlgorithm, seed: int, steps: int
+) -> tuple[list[float], list[float], list[float]]:
     """
-    :return: The switch's distance of the predicted next observations, and of the unchanged observations, at
-        each step of one episode played by the predictor (up to ``steps`` steps or the episode's end).
+    :return: The switch's distance of the predicted next observations, the same distance of the unchanged
+        observations, and the switch's threshold, at each step of one episode played by the predictor (up to
+        ``steps`` steps or the episode's end).
     """
     prompter = model.prompter
     assert prompter is not None
@@ -43,7 +46,7 @@ def episode_distances(model: MultiAgentAlgorithm, seed: int, steps: int) -> tupl
     hidden = prompter.predictor.initial_hidden(1)
     q_hidden = model.controller.initial_hidden(1)
     last = np.full((1, task.n_agents), -1)
-    predicted_distances, unchanged_distances = [], []
+    predicted_distances, unchanged_distances, thresholds = [], [], []
     for t in range(steps):
         avail = task.avail_actions()[None] if task.has_action_masks else None
         actions, predicted, hidden = prompter.predictor.act(obs[None].astype(np.float32), hidden)
@@ -52,23 +55,16 @@ def episode_distances(model: MultiAgentAlgorithm, seed: int, steps: int) -> tupl
             greedy = np.where(avail, q_values, -np.inf).argmax(axis=-1)
             actions = np.where(is_available(avail, actions), actions, greedy)
         next_obs, _, _, terminated, truncated, _ = task.step(actions[0])
-        threshold = prompter.switch.threshold(t + 1)
+        scheduled = prompter.switch.threshold(t + 1)
         metric = prompter.switch.metric
-        predicted_distances.append(float(metric.measure(predicted, next_obs[None], threshold)[0][0]))
-        unchanged_distances.append(float(metric.measure(obs[None], next_obs[None], threshold)[0][0]))
+        distance, threshold = metric.measure(predicted, next_obs[None], scheduled)
+        predicted_distances.append(float(distance[0]))
+        unchanged_distances.append(float(metric.measure(obs[None], next_obs[None], scheduled)[0][0]))
+        thresholds.append(float(np.asarray(threshold).reshape(-1)[0]))
         obs, last = next_obs, actions
         if terminated or truncated:
             break
-    return predicted_distances, unchanged_distances
-
-
-def switch_threshold(model: MultiAgentAlgorithm, step: int) -> float:
-    """:return: The distance above which the run's switch hands over after ``step`` steps."""
-    prompter = model.prompter
-    assert prompter is not None
-    scheduled = prompter.switch.threshold(step)
-    zero = np.zeros((1, prompter.n_agents, prompter.obs_dim), dtype=np.float32)
-    return float(np.asarray(prompter.switch.metric.measure(zero, zero, scheduled)[1]).reshape(-1)[0])
+    return predicted_distances, unchanged_distances, thresholds
 
 
 def main() -> None:
@@ -92,10 +88,10 @@ def main() -> None:
     rows = []
     in_control = np.ones(len(episodes), dtype=bool)
     for t in range(args.steps):
-        alive = [i for i, (predicted, _) in enumerate(episodes) if len(predicted) > t]
+        alive = [i for i, (predicted, _, _) in enumerate(episodes) if len(predicted) > t]
         if not alive:
             break
-        threshold = switch_threshold(model, t + 1)
+        threshold = episodes[alive[0]][2][t]  # the switch's threshold depends on the step only
         predicted = np.array([episodes[i][0][t] for i in alive])
         unchanged = np.array([episodes[i][1][t] for i in alive])
         in_control[alive] &= predicted <= threshold
