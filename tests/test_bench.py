@@ -168,7 +168,7 @@ def test_smoke_single_agent_comparison_runs_into_the_same_report(tmp_path):
 
 def test_a_runs_csv_from_before_a_column_existed_gets_it_on_the_next_append(tmp_path):
     spec = RunSpec("qmix/spread-3/seed0", "qmix", "none", "spread-3", 0, 1200, 600, 5, 600)
-    old_columns = [column for column in RUNS_COLUMNS if column != "flush_denormals"]
+    old_columns = [column for column in RUNS_COLUMNS if column not in ("flush_denormals", "copied_from")]
     with (tmp_path / RUNS_FILE).open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=old_columns)
         writer.writeheader()

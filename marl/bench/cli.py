@@ -9,6 +9,7 @@
     marl bench --profile smoke --dry-run                                   # the runs of a profile
     marl bench --profile quick --results results/try --only spread-3 --budget 5000
     marl bench --profile paper --results results/paper --backend ray --ray-address auto
+    marl bench --profile screen-2 --results results/screen-2 --reuse results/screen-1  # copy matching runs in
     marl report results/quick  # results/quick/report.md, its figures beside it
     marl report results/quick --out with_costs/report.md --scaling results/scaling  # + benchmarks/scaling.py
 
@@ -24,15 +25,17 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from marl.bench.backends import BACKENDS, init_ray
-from marl.bench.plan import expand, select_runs, write_plan
+from marl.bench.plan import RunSpec, expand, select_runs, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
+from marl.bench.reuse import Source, copy_run, find_source
 from marl.bench.run_state import COMPLETE, NEW, RESUME, RunState, inspect_runs
-from marl.bench.runner import INTERRUPTED, run_grid, steps_done
+from marl.bench.runner import INTERRUPTED, LOG_FILE, clear_run_folder, run_grid, steps_done
 
 #: What ``--dry-run`` without ``--results`` shows as the results folder in the commands it lists.
 DRY_RUN_RESULTS = "RESULTS"
@@ -56,6 +59,13 @@ def add_commands(commands: Any) -> None:
     bench.add_argument("--dry-run", action="store_true", help="list the runs and what would happen to each")
     bench.add_argument("--only", nargs="+", default=(), metavar="TEXT", help="runs whose id contains any TEXT")
     bench.add_argument("--no-ablations", action="store_true", help="only the main grid")
+    bench.add_argument(
+        "--reuse",
+        nargs="+",
+        default=(),
+        metavar="DIR",
+        help="copy in complete runs of these results folders that have this plan's settings instead of training them",
+    )
     bench.add_argument("--budget", type=int, help="override the profile's steps per run (use a fresh --results)")
     bench.add_argument(
         "--flush-denormals",
@@ -101,9 +111,16 @@ def bench_command(args: argparse.Namespace) -> int:
     states = (
         inspect_runs(selected, results) if args.results is not None else [(spec, RunState(NEW)) for spec in selected]
     )
+    copies = _copies(states, args.reuse, results)
     if not args.dry_run:
         write_plan(plan, results)
-    todo = [spec for spec, state in states if state.action != COMPLETE]
+        for spec, state in states:
+            if spec.run_id in copies:
+                if state.stale is not None:
+                    clear_run_folder(state.stale, keep=results / spec.root / LOG_FILE)
+                copy_run(spec, copies[spec.run_id], results)
+                print(f"copied: {spec.run_id} from {copies[spec.run_id].label}")
+    todo = [spec for spec, state in states if state.action != COMPLETE and spec.run_id not in copies]
     jobs = args.jobs or 1
     if args.backend == "ray" and todo and not args.dry_run:
         try:
@@ -113,11 +130,16 @@ def bench_command(args: argparse.Namespace) -> int:
             return 1
     print(
         f"profile {profile.name}: {len(plan.runs)} runs planned, {len(selected)} selected, "
-        f"{len(selected) - len(todo)} complete, {len(todo)} to run with --jobs {args.jobs or jobs}"
+        f"{len(selected) - len(todo) - len(copies)} complete, "
+        + (f"{len(copies)} copied in, " if args.reuse else "")
+        + f"{len(todo)} to run with --jobs {args.jobs or jobs}"
         + (f" on {args.backend}" if args.backend != "local" else "")
     )
     if args.dry_run:
         for spec, state in states:
+            if spec.run_id in copies:
+                print(f"  {'copy':8s} {spec.run_id} (from {copies[spec.run_id].label})")
+                continue
             note = f" from step {state.steps}" if state.action == RESUME else ""
             if state.stale is not None:
                 note = f" (clears {state.stale}, which has no checkpoint)"
@@ -128,7 +150,7 @@ def bench_command(args: argparse.Namespace) -> int:
         return 0
     summary = GridSummary.load(results, plan)
     invocation: dict[str, Any] = {"started_at": now(), "pid": os.getpid(), "jobs": jobs, "wall_s": 0.0}
-    invocation |= {"launched": len(todo), "failed": 0}
+    invocation |= {"launched": len(todo), "failed": 0} | ({"copied": len(copies)} if copies else {})
     invocation |= {"only": list(args.only), "cpus": os.cpu_count(), "load_at_start": round(os.getloadavg()[0], 2)}
     if args.backend != "local":
         invocation["backend"] = args.backend
@@ -166,6 +188,20 @@ def bench_command(args: argparse.Namespace) -> int:
         f"see {Path(args.results) / SUMMARY_FILE}"
     )
     return status
+
+
+def _copies(states: list[tuple[RunSpec, RunState]], sources: Sequence[str], results: Path) -> dict[str, Source]:
+    """
+    :return: By run id, the runs not started here (new, or stale with no checkpoint) that ``--reuse``'s folders
+        hold, with where each comes from.
+    :raises ValueError: A source that is this results folder itself.
+    """
+    folders = [Path(source) for source in sources]
+    for folder in folders:
+        if folder.resolve() == results.resolve():
+            raise ValueError(f"--reuse {folder} is the --results folder itself")
+    found = {spec.run_id: find_source(spec, folders) for spec, state in states if state.action == NEW and folders}
+    return {run_id: source for run_id, source in found.items() if source is not None}
 
 
 def report_command(args: argparse.Namespace) -> int:

@@ -12,7 +12,7 @@ import fcntl
 import io
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -41,6 +41,7 @@ RUNS_COLUMNS = (
     "started_at",
     "jobs",
     "flush_denormals",
+    "copied_from",  # the source of a run copied in by ``marl bench --reuse`` (empty for runs trained here)
 )
 
 
@@ -103,8 +104,13 @@ def records_lock(results: Path) -> Iterator[None]:
 
 
 def append_run_row(results: Path, attempt: Attempt, jobs: int) -> None:
+    """Append one attempt to ``runs.csv`` (:func:`append_run_rows`)."""
+    append_run_rows(results, [attempt.row(jobs)])
+
+
+def append_run_rows(results: Path, new_rows: Sequence[dict[str, Any]]) -> None:
     """
-    Append one attempt to ``runs.csv`` (with the header when the file is new). A file written before some of
+    Append rows to ``runs.csv`` (with the header when the file is new). A file written before some of
     :data:`RUNS_COLUMNS` existed is first rewritten with them (empty in its older rows); columns it has that are
     no longer written stay, empty in the new rows.
     """
@@ -130,7 +136,7 @@ def append_run_row(results: Path, attempt: Attempt, jobs: int) -> None:
 
             write_atomically(path, rewrite)
         with path.open("a", newline="") as file:
-            csv.DictWriter(file, fieldnames=columns, extrasaction="ignore", restval="").writerow(attempt.row(jobs))
+            csv.DictWriter(file, fieldnames=columns, extrasaction="ignore", restval="").writerows(new_rows)
 
 
 def read_run_rows(results: str | os.PathLike[str]) -> list[dict[str, str]]:

@@ -82,6 +82,28 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
     folder = find_run_folder(results / spec.root, spec.task)
     if folder is None:
         return RunState(NEW)
+    mismatch = settings_mismatch(spec, folder)
+    if mismatch is not None:
+        raise ValueError(f"{folder} {mismatch}; use another --results folder or delete that run folder")
+    if is_complete(folder, spec.budget, spec.eval_freq):
+        return RunState(COMPLETE, folder, spec.budget)
+    if (folder / FINAL_MODEL_FILE).is_file():
+        raise ValueError(
+            f"{folder} has {FINAL_MODEL_FILE} but no evaluations up to step {spec.budget}; delete it to rerun"
+        )
+    checkpoint = latest_checkpoint(folder)
+    if checkpoint is not None:
+        return RunState(RESUME, folder, checkpoint.timesteps)
+    return RunState(NEW, stale=folder)
+
+
+def settings_mismatch(spec: RunSpec, folder: Path) -> str | None:
+    """
+    :param spec: A run.
+    :param folder: A ``marl`` run folder (its ``config.yml``).
+    :return: ``None`` when the folder was trained with the run's settings (a plain run ignores
+        ``prompt_config``), else what differs, e.g. ``"was trained with seed=1 but the plan asks for 0"``.
+    """
     config = read_run_config(folder)
     expected = spec.run_settings
     found = {name: getattr(config, name) for name in expected}
@@ -96,20 +118,8 @@ def inspect_run(spec: RunSpec, results: Path) -> RunState:
         )
     for name, value in expected.items():
         if found[name] != value:
-            raise ValueError(
-                f"{folder} was trained with {name}={found[name]!r} but the plan asks for {value!r}; "
-                "use another --results folder or delete that run folder"
-            )
-    if is_complete(folder, spec.budget, spec.eval_freq):
-        return RunState(COMPLETE, folder, spec.budget)
-    if (folder / FINAL_MODEL_FILE).is_file():
-        raise ValueError(
-            f"{folder} has {FINAL_MODEL_FILE} but no evaluations up to step {spec.budget}; delete it to rerun"
-        )
-    checkpoint = latest_checkpoint(folder)
-    if checkpoint is not None:
-        return RunState(RESUME, folder, checkpoint.timesteps)
-    return RunState(NEW, stale=folder)
+            return f"was trained with {name}={found[name]!r} but the plan asks for {value!r}"
+    return None
 
 
 def without_prompt_config(params: dict[str, Any]) -> dict[str, Any]:
