@@ -160,3 +160,18 @@ def test_a_grid_without_plain_runs_still_gets_its_report(tmp_path):
     assert "spread-3-fixed/qmix/none" not in data["methods"]
     written = (results / MARKDOWN_FILE).read_text()
     assert "| prompt_share = 0.5 | 3 |" in written and "(spread-3-fixed)" in written
+
+
+def test_the_reference_table_gives_each_methods_largest_fall_below_a_seeds_best(tmp_path):
+    committed = COMMITTED.parent / "scaling-confirm-entity"
+    results = tmp_path / committed.name
+    shutil.copytree(committed, results, ignore=shutil.ignore_patterns("*.png", MARKDOWN_FILE, REPORT_FILE))
+    Report(results).write()
+    (row,) = [r for r in json.loads((results / REPORT_FILE).read_text())["heuristic_share"] if r["algo"] == "qmix"]
+    falls = []
+    for seed in (9, 10, 11):  # straight from the evaluations: the best evaluation against the last
+        returns = np.load(results / "raw" / "qmix" / "spread-10" / f"seed{seed}" / "evaluations.npz")["results"]
+        falls.append(returns.mean(axis=1).max() - returns.mean(axis=1)[-1])
+    assert row["largest_fall"]["none"] == pytest.approx(max(falls) / (row["heuristic"] - row["random"]))
+    assert 0.25 < row["largest_fall"]["none"] < 0.35  # seed 10 falls from -414 to -503
+    assert "-414.22 ± 63.89 (40%; fall 29%)" in (results / MARKDOWN_FILE).read_text()

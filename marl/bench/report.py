@@ -357,7 +357,8 @@ class Report:
         if reference_md:
             parts.append(
                 f"**Table {len(profile.all_algos) + 1}: from random to the heuristic**, final evaluation return, "
-                "in brackets how far it is from the random policy's return (0 %) to the heuristic's (100 %)\n"
+                "in brackets how far it is from the random policy's return (0 %) to the heuristic's (100 %), and "
+                "the largest fall of a seed's final return below its own best evaluation, in the same units\n"
             )
             parts.append(reference_md + "\n")
         if self.win_rate_tasks:

@@ -118,11 +118,15 @@ def reference_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
             row: dict[str, Any] = {"task": task, "algo": algo, "random": random_return, "heuristic": heuristic_return}
             row["final"], row["share"] = {}, {}
             cells = [task, algo.upper(), f"{random_return:.2f}", f"{heuristic_return:.2f}"]
+            row["largest_fall"] = {}
             for prompt in prompts:
                 final = _final(report, task, algo, prompt) if prompt in report.prompts_of(task) else None
                 share = None if final is None else share_of_range(final[0], random_return, heuristic_return)
-                row["final"][prompt], row["share"][prompt] = final, share
-                cells.append(format_mean_std(final) + ("" if share is None else f" ({share:.0%})"))
+                fall = None if final is None else _largest_fall(report, task, algo, prompt)
+                row["final"][prompt], row["share"][prompt], row["largest_fall"][prompt] = final, share, fall
+                brackets = [] if share is None else [f"{share:.0%}"]
+                brackets += [] if share is None or fall is None else [f"fall {fall:.0%}"]
+                cells.append(format_mean_std(final) + (f" ({'; '.join(brackets)})" if brackets else ""))
             rows.append(row)
             lines.append(cells)
     if not rows:
@@ -377,6 +381,19 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
     elif compared:
         lines.append("- Every prompted method compared reached the threshold sooner than its plain learner.")
     return "\n".join(lines)
+
+
+def _largest_fall(report: Report, task: str, algo: str, prompt: str) -> float | None:
+    """
+    :return: The largest drop, over the method's seeds, of a seed's final evaluation return below its own best
+        evaluation, as a share of the range from the random policy's return to the heuristic's (0: no seed ends
+        below its best; ``None`` where the heuristic is not above random).
+    """
+    span = report.heuristic[task]["mean"] - report.random[task]["mean"]
+    curves = [run.eval_curve.returns for run in report.method_runs(task, algo, prompt)]
+    if span <= 0 or not curves:
+        return None
+    return max(float(returns.max() - returns[-1]) for returns in curves) / span
 
 
 def _final(report: Report, task: str, algo: str, prompt: str) -> tuple[float, float] | None:
