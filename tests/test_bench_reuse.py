@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 from pathlib import Path
 
 import numpy as np
@@ -9,9 +10,10 @@ import pytest
 import yaml
 
 from marl.bench.aggregate import load_runs
-from marl.bench.plan import expand, load_plan, write_plan
+from marl.bench.plan import expand, load_plan, resolved_hyperparameters, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import append_run_rows, read_run_rows
+from marl.bench.reuse import copy_run, find_source
 from marl.bench.run_state import inspect_run
 from marl.cli import main
 from marl.run_folder import RunConfig, write_run_config
@@ -42,7 +44,8 @@ def _complete_set(results: Path, profile: Path, cpu_s: float = 30.0) -> None:
     for spec in plan.runs:
         root = results / spec.root
         root.mkdir(parents=True)
-        write_run_config(root, RunConfig(**{**spec.run_settings, "device": "cpu"}))
+        hyperparameters = resolved_hyperparameters(spec.algo, spec.prompt, spec.task, spec.params, spec.conf)
+        write_run_config(root, RunConfig(**spec.run_settings, device="cpu", hyperparameters=hyperparameters))
         returns = np.full((2, 20), -60.0 - spec.seed)
         np.savez(root / "evaluations.npz", timesteps=np.array([500, 1000]), results=returns, ep_lengths=returns * 0)
         (root / "progress.csv").write_text("time/total_timesteps\n1000\n")
@@ -93,14 +96,46 @@ def test_a_later_stage_copies_in_the_runs_an_earlier_one_trained_with_its_settin
     }
 
 
-@pytest.mark.parametrize("change", [{"budget": 2000}, {"params": {"learning_rate": 0.001}}, {"seeds": [2]}])
-def test_runs_with_other_settings_are_not_copied(tmp_path, capsys, change):
+@pytest.mark.parametrize(
+    "change, copied",
+    [
+        ({"budget": 2000}, 0),
+        ({"eval_episodes": 10}, 0),
+        ({"params": {"learning_rate": 0.001}}, 0),
+        ({"conf": "paper-era"}, 0),  # the same --params over another zoo config: other hyperparameters
+        ({"params": {"prompt_config.preset": "ours"}}, 2),  # what a plain run ignores
+    ],
+)
+def test_only_runs_with_this_plans_settings_are_copied(tmp_path, capsys, change, copied):
     first = tmp_path / "first"
     _complete_set(first, _profile_file(tmp_path, "first"))
     second = _profile_file(tmp_path, "second", **change)
     args = ["bench", "--profile", str(second), "--results", str(tmp_path / "r"), "--reuse", str(first)]
     assert main([*args, "--dry-run"]) == 0
-    assert "0 copied in" in capsys.readouterr().out
+    assert f"{copied} copied in" in capsys.readouterr().out
+
+
+def test_a_stale_run_is_replaced_a_locked_one_kept_and_a_run_without_rows_named(tmp_path):
+    first, results = tmp_path / "first", tmp_path / "second"
+    profile = _profile_file(tmp_path, "first")
+    _complete_set(first, profile)
+    (first / "runs.csv").unlink()  # copied into the source by hand: no cost known
+    plan = expand(load_profile(str(profile)))
+    stale, locked = plan.runs
+    stale_root = results / stale.root
+    stale_root.mkdir(parents=True)
+    write_run_config(stale_root, RunConfig(**stale.run_settings, device="cpu"))  # started, no checkpoint
+    (stale_root / "train.log").write_text("the first attempt\n")
+    (results / locked.root).mkdir(parents=True)
+    with (results / locked.root / "train.log").open("ab") as log:
+        fcntl.flock(log, fcntl.LOCK_EX)  # a marl train of this run is alive
+        assert copy_run(stale, find_source(stale, [first]), results)
+        assert not copy_run(locked, find_source(locked, [first]), results)
+    assert inspect_run(stale, results).action == "complete" and inspect_run(locked, results).action == "new"
+    assert "the first attempt" in (stale_root / "train.log").read_text()
+    (row,) = read_run_rows(results)
+    assert (row["run_id"], row["action"], row["end_step"]) == (stale.run_id, "copied", "0")
+    assert row["copied_from"] == f"{first}:{stale.run_id}"
 
 
 def test_bad_reuse_folders_get_one_line_errors(tmp_path, capsys):

@@ -35,7 +35,7 @@ from marl.bench.profile import load_profile
 from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
 from marl.bench.reuse import Source, copy_run, find_source
 from marl.bench.run_state import COMPLETE, NEW, RESUME, RunState, inspect_runs
-from marl.bench.runner import INTERRUPTED, LOG_FILE, clear_run_folder, run_grid, steps_done
+from marl.bench.runner import INTERRUPTED, run_grid, steps_done
 
 #: What ``--dry-run`` without ``--results`` shows as the results folder in the commands it lists.
 DRY_RUN_RESULTS = "RESULTS"
@@ -114,12 +114,12 @@ def bench_command(args: argparse.Namespace) -> int:
     copies = _copies(states, args.reuse, results)
     if not args.dry_run:
         write_plan(plan, results)
-        for spec, state in states:
+        for spec, _ in states:
             if spec.run_id in copies:
-                if state.stale is not None:
-                    clear_run_folder(state.stale, keep=results / spec.root / LOG_FILE)
-                copy_run(spec, copies[spec.run_id], results)
-                print(f"copied: {spec.run_id} from {copies[spec.run_id].label}")
+                if copy_run(spec, copies[spec.run_id], results):
+                    print(f"copied: {spec.run_id} from {copies[spec.run_id].label}")
+                else:  # another marl bench on this folder has started it meanwhile
+                    del copies[spec.run_id]
     todo = [spec for spec, state in states if state.action != COMPLETE and spec.run_id not in copies]
     jobs = args.jobs or 1
     if args.backend == "ray" and todo and not args.dry_run:

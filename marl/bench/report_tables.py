@@ -385,15 +385,19 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
 
 def _largest_fall(report: Report, task: str, algo: str, prompt: str) -> float | None:
     """
-    :return: The largest drop, over the method's seeds, of a seed's final evaluation return below its own best
-        evaluation, as a share of the range from the random policy's return to the heuristic's (0: no seed ends
-        below its best; ``None`` where the heuristic is not above random).
+    :return: The largest drop, over the seeds in the method's final mean, of a seed's final evaluation return
+        below its own best evaluation up to then, as a share of the range from the random policy's return to the
+        heuristic's (0: no seed ends below its best; ``None`` where the heuristic is not above random).
     """
     span = report.heuristic[task]["mean"] - report.random[task]["mean"]
-    curves = [run.eval_curve.returns for run in report.method_runs(task, algo, prompt)]
-    if span <= 0 or not curves:
-        return None
-    return max(float(returns.max() - returns[-1]) for returns in curves) / span
+    budget = report.profile.budget
+    falls = []
+    for run in report.method_runs(task, algo, prompt):
+        curve = run.eval_curve
+        final = values_at([curve], budget)  # the seeds and steps _final uses
+        if len(final):
+            falls.append(float(curve.returns[curve.x <= budget].max() - final[0]))
+    return None if span <= 0 or not falls else max(falls) / span
 
 
 def _final(report: Report, task: str, algo: str, prompt: str) -> tuple[float, float] | None:
