@@ -13,7 +13,7 @@ from marl.bench.aggregate import load_runs
 from marl.bench.plan import expand, load_plan, resolved_hyperparameters, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import append_run_rows, read_run_rows
-from marl.bench.reuse import copy_run, find_source
+from marl.bench.reuse import copy_run, find_source, load_sources
 from marl.bench.run_state import inspect_run
 from marl.cli import main
 from marl.run_folder import RunConfig, write_run_config
@@ -129,8 +129,8 @@ def test_a_stale_run_is_replaced_a_locked_one_kept_and_a_run_without_rows_named(
     (results / locked.root).mkdir(parents=True)
     with (results / locked.root / "train.log").open("ab") as log:
         fcntl.flock(log, fcntl.LOCK_EX)  # a marl train of this run is alive
-        assert copy_run(stale, find_source(stale, [first]), results)
-        assert not copy_run(locked, find_source(locked, [first]), results)
+        assert copy_run(stale, find_source(stale, load_sources([first])), results)
+        assert not copy_run(locked, find_source(locked, load_sources([first])), results)
     assert inspect_run(stale, results).action == "complete" and inspect_run(locked, results).action == "new"
     assert "the first attempt" in (stale_root / "train.log").read_text()
     (row,) = read_run_rows(results)

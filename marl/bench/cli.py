@@ -33,7 +33,7 @@ from marl.bench.backends import BACKENDS, init_ray
 from marl.bench.plan import RunSpec, expand, select_runs, write_plan
 from marl.bench.profile import load_profile
 from marl.bench.records import SUMMARY_FILE, Attempt, GridSummary, now
-from marl.bench.reuse import Source, copy_run, find_source
+from marl.bench.reuse import Source, copy_run, find_source, load_sources
 from marl.bench.run_state import COMPLETE, NEW, RESUME, RunState, inspect_runs
 from marl.bench.runner import INTERRUPTED, run_grid, steps_done
 
@@ -196,11 +196,14 @@ def _copies(states: list[tuple[RunSpec, RunState]], sources: Sequence[str], resu
         hold, with where each comes from.
     :raises ValueError: A source that is this results folder itself.
     """
+    if not sources:
+        return {}
     folders = [Path(source) for source in sources]
     for folder in folders:
         if folder.resolve() == results.resolve():
             raise ValueError(f"--reuse {folder} is the --results folder itself")
-    found = {spec.run_id: find_source(spec, folders) for spec, state in states if state.action == NEW and folders}
+    plans = load_sources(folders)
+    found = {spec.run_id: find_source(spec, plans) for spec, state in states if state.action == NEW}
     return {run_id: source for run_id, source in found.items() if source is not None}
 
 

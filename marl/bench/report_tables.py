@@ -116,9 +116,8 @@ def reference_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
         random_return, heuristic_return = report.random[task]["mean"], report.heuristic[task]["mean"]
         for algo in report.profile.grid_of(task)[0]:
             row: dict[str, Any] = {"task": task, "algo": algo, "random": random_return, "heuristic": heuristic_return}
-            row["final"], row["share"] = {}, {}
+            row["final"], row["share"], row["largest_fall"] = {}, {}, {}
             cells = [task, algo.upper(), f"{random_return:.2f}", f"{heuristic_return:.2f}"]
-            row["largest_fall"] = {}
             for prompt in prompts:
                 final = _final(report, task, algo, prompt) if prompt in report.prompts_of(task) else None
                 share = None if final is None else share_of_range(final[0], random_return, heuristic_return)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from marl.bench.plan import RunSpec, effective_hyperparameters, load_plan, resolved_hyperparameters
+from marl.bench.plan import Plan, RunSpec, effective_hyperparameters, load_plan, resolved_hyperparameters
 from marl.bench.records import append_run_rows, read_run_rows
 from marl.bench.run_state import NEW, PROMPT_CONFIG, find_run_folder, inspect_run, is_complete, settings_mismatch
 from marl.bench.runner import LOG_FILE, clear_run_folder
@@ -80,14 +80,14 @@ def _as_json(values: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(values, default=str))
 
 
-def find_source(spec: RunSpec, sources: Sequence[Path]) -> Source | None:
+def find_source(spec: RunSpec, sources: Sequence[tuple[Path, Plan]]) -> Source | None:
     """
     :param spec: A run of this plan.
-    :param sources: Other results folders, searched in order (each with its ``plan.json``).
+    :param sources: Other results folders with their plans (:func:`load_sources`), searched in order.
     :return: The first complete run among them trained with ``spec``'s settings, or ``None``.
     """
-    for results in sources:
-        for candidate in load_plan(results).runs:
+    for results, plan in sources:
+        for candidate in plan.runs:
             if (candidate.algo, candidate.task, candidate.seed) != (spec.algo, spec.task, spec.seed):
                 continue
             folder = find_run_folder(results / candidate.root, candidate.task)
@@ -99,6 +99,11 @@ def find_source(spec: RunSpec, sources: Sequence[Path]) -> Source | None:
             ):
                 return Source(results, candidate.run_id, folder)
     return None
+
+
+def load_sources(folders: Sequence[Path]) -> list[tuple[Path, Plan]]:
+    """:return: Each results folder with its plan (``plan.json``), read once for every run searched."""
+    return [(folder, load_plan(folder)) for folder in folders]
 
 
 def copy_run(spec: RunSpec, source: Source, results: Path) -> bool:
@@ -133,6 +138,8 @@ def copy_run(spec: RunSpec, source: Source, results: Path) -> bool:
         if not rows:  # copied by hand into the source: what it cost is unknown
             rows = [{"algo": spec.algo, "prompt": spec.prompt, "task": spec.task, "seed": spec.seed}]
             rows[0] |= {"action": "copied", "start_step": 0, "end_step": 0}
-        origin = [row.get("copied_from") or source.label for row in rows]
-        append_run_rows(results, [{**row, "run_id": spec.run_id, "copied_from": o} for row, o in zip(rows, origin)])
+        renamed = [
+            {**row, "run_id": spec.run_id, "copied_from": row.get("copied_from") or source.label} for row in rows
+        ]
+        append_run_rows(results, renamed)
     return True
