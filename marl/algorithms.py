@@ -37,6 +37,7 @@ from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_ba
 from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import BACKENDS as ENV_BACKENDS
+from sb3_ctx.envs.vector import VecMultiAgentTask
 from sb3_ctx.prompting.bridge import best_rows, discounted_returns
 from sb3_ctx.prompting.config import PROMPT_MODES, PromptConfig
 from sb3_ctx.prompting.prompter import ContextualPrompter
@@ -105,6 +106,9 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
     :param entity_order: How each agent's observation is ordered for its network: ``"none"`` (the task's slots,
         default) or ``"distance"`` (spread-N: landmarks and other agents nearest first, so that the input does
         not depend on their numbering; :mod:`marl.modules.entity_order`).
+    :param env_kwargs: Overrides of the task's settings for every env the model makes (training, evaluation,
+        recording), as for :func:`~sb3_ctx.envs.make_task`, e.g. ``{"episode_limit": 50}`` or, on SMAX,
+        ``{"world_state": "raw"}``; ``None`` (default) for the task's own settings.
     """
 
     #: Registered subclasses by name, so that a saved model names its class.
@@ -153,6 +157,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         share_agent_network: bool = True,
         n_step: int = 1,
         entity_order: str = "none",
+        env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if not isinstance(task, str):
             raise TypeError(f"task must be a task id string such as 'spread-3', got {type(task).__name__}")
@@ -198,6 +203,10 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             raise ValueError("prompt_config is given but prompt is None; pass prompt='tree' or prompt='pool'")
         if not isinstance(env_backend, str) or env_backend not in ENV_BACKENDS:
             raise ValueError(f"env_backend must be one of {list(ENV_BACKENDS)}, got {env_backend!r}")
+        if env_kwargs is not None and (
+            not isinstance(env_kwargs, dict) or not all(isinstance(key, str) for key in env_kwargs)
+        ):
+            raise ValueError(f"env_kwargs must be None or a mapping of setting names to values, got {env_kwargs!r}")
 
         self.task_id = task
         self.seed = seed
@@ -233,6 +242,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self.device = get_device(device)
         self.prompt = prompt
         self.env_backend = env_backend
+        self.env_kwargs = dict(env_kwargs or {})
         self.prompt_config = (
             None
             if prompt is None
@@ -264,6 +274,14 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         self._envs_seeded = False
         self._setup_model()
 
+    def make_envs(self, task_id: str, n_envs: int) -> VecMultiAgentTask:
+        """
+        :param task_id: The task (the model's own, or another one to evaluate on).
+        :param n_envs: Envs side by side.
+        :return: ``n_envs`` envs of the task on the model's ``env_backend``, with its ``env_kwargs``.
+        """
+        return make_vec_task(task_id, n_envs, backend=self.env_backend, **self.env_kwargs)
+
     @abstractmethod
     def _make_mixer(self) -> nn.Module | None:
         """The mixer handed to the learner; ``None`` for independent learners."""
@@ -272,7 +290,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         if self.seed is not None:
             set_random_seed(self.seed)
         self._rng = np.random.default_rng(self.seed)
-        envs = make_vec_task(self.task_id, self.n_envs, backend=self.env_backend)
+        envs = self.make_envs(self.task_id, self.n_envs)
         self.n_agents, self.obs_dim, self.state_dim = envs.n_agents, envs.obs_dim, envs.state_dim
         self.n_actions, self.episode_limit = envs.n_actions, envs.episode_limit
         self.controller = MultiAgentController(
@@ -647,6 +665,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             "share_agent_network": self.share_agent_network,
             "n_step": self.n_step,
             "entity_order": self.entity_order,
+            "env_kwargs": self.env_kwargs or None,
         }
 
     def save(self, path: str | os.PathLike[str] | io.BufferedIOBase) -> None:

@@ -15,7 +15,6 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EventCallback
 
 from marl.runner import ParallelRunner, Task, batch_tasks
-from sb3_ctx.envs import make_vec_task
 from sb3_ctx.envs.vector import VecMultiAgentTask
 
 #: Most eval envs stepped side by side; more episodes are played in rounds.
@@ -36,8 +35,8 @@ def make_eval_runner(
     A runner over separate eval envs that acts with ``model``'s controller.
 
     :param model: A :class:`~marl.algorithms.MultiAgentAlgorithm`.
-    :param env: A task id (``n_envs`` envs are made on the model's ``env_backend``), one env, a vec task, or
-        ``None`` for the model's own task.
+    :param env: A task id (``n_envs`` envs made by the model's ``make_envs``), one env, a vec task, or ``None``
+        for the model's own task.
     :param n_envs: Envs played side by side when ``env`` is a task id.
     :param controller: ``"utility"`` (never prompts) or ``"collaborative"`` (the model's trained
         predictor drives each episode until the switch fires).
@@ -45,7 +44,7 @@ def make_eval_runner(
     if controller not in CONTROLLERS:
         raise ValueError(f"Unknown controller {controller!r}; valid controllers are {list(CONTROLLERS)}")
     if env is None or isinstance(env, str):
-        envs = make_vec_task(model.task_id if env is None else env, n_envs, backend=model.env_backend)
+        envs = model.make_envs(model.task_id if env is None else env, n_envs)
     else:
         envs = batch_tasks(env if isinstance(env, VecMultiAgentTask) else [env])
     if controller == "utility":
@@ -126,7 +125,7 @@ class MultiAgentEvalCallback(EventCallback):
 
     Every evaluation replays the same eval seeds, so successive evaluations differ only by the policy.
 
-    :param eval_env: Task id (default: the model's task; made on the model's ``env_backend``), one env or a vec
+    :param eval_env: Task id (default: the model's task; made as the model makes its envs), one env or a vec
         task to evaluate on.
     :param callback_on_new_best: Triggered when the mean return beats the best so far.
     :param callback_after_eval: Triggered after every evaluation.

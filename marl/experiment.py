@@ -46,7 +46,14 @@ from marl.run_folder import (
     truncate_progress,
     write_run_config,
 )
-from marl.zoo_config import conf_file, conf_name, default_conf_path, read_yaml, resolve_hyperparameters
+from marl.zoo_config import (
+    MERGED_SECTIONS,
+    conf_file,
+    conf_name,
+    default_conf_path,
+    read_yaml,
+    resolve_hyperparameters,
+)
 from sb3_ctx.prompting.config import PromptConfig
 
 #: ``--params`` spellings accepted for a constructor argument.
@@ -105,10 +112,10 @@ def parse_params(items: Sequence[str]) -> dict[str, Any]:
 def nest_params(params: Mapping[str, Any]) -> dict[str, Any]:
     """
     :param params: ``--params`` keys to values, e.g. ``{"prompt_config.sample_width": 10, "lr": 0.001}`` (an
-        already nested ``prompt_config`` mapping is kept).
+        already nested ``prompt_config`` or ``env_kwargs`` mapping is kept).
     :return: Zoo-entry overrides, e.g. ``{"prompt_config": {"sample_width": 10}, "learning_rate": 0.001}``.
-    :raises ValueError: A dotted key other than ``prompt_config.<field>``, or a field of a ``prompt_config`` set
-        to a value that is not a mapping.
+    :raises ValueError: A dotted key other than ``<section>.<field>`` for a section of :data:`MERGED_SECTIONS`
+        (``prompt_config``, ``env_kwargs``), or a field of a section set to a value that is not a mapping.
     """
     overrides: dict[str, Any] = {}
     for key, value in params.items():
@@ -117,11 +124,12 @@ def nest_params(params: Mapping[str, Any]) -> dict[str, Any]:
         if not dot:
             overrides[key] = value
             continue
-        if head != "prompt_config" or not field or "." in field:
-            raise ValueError(f"--params: only prompt_config.<field> keys may be dotted, got {key!r}")
-        section = overrides.setdefault("prompt_config", {})
+        if head not in MERGED_SECTIONS or not field or "." in field:
+            sections = " or ".join(f"{name}.<field>" for name in MERGED_SECTIONS)
+            raise ValueError(f"--params: only {sections} keys may be dotted, got {key!r}")
+        section = overrides.setdefault(head, {})
         if not isinstance(section, dict):
-            raise ValueError(f"--params: prompt_config is {section!r}, so {key!r} cannot set a field of it")
+            raise ValueError(f"--params: {head} is {section!r}, so {key!r} cannot set a field of it")
         section[field] = value
     return overrides
 

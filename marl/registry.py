@@ -294,14 +294,14 @@ class SingleAgentEntry(AlgorithmEntry):
 def record_episode(model: MultiAgentAlgorithm, task_id: str, seed: int | None) -> list[np.ndarray]:
     """
     Play one greedy episode and keep the env's RGB frames, on an mpe2 env whatever the model's ``env_backend``
-    (the vector backend does not render; both play the same episodes).
+    (the vector backend does not render; both play the same episodes), with the model's ``env_kwargs``.
 
     :param model: The model; it acts decentralised through :meth:`~MultiAgentAlgorithm.predict`.
     :param task_id: The task.
     :param seed: Seed of the episode.
     :return: ``episode length + 1`` frames, uint8 ``[H, W, 3]``.
     """
-    env = make_task(task_id, render_mode="rgb_array")
+    env = make_task(task_id, **{**model.env_kwargs, "render_mode": "rgb_array"})
     try:
         obs, _, _ = env.reset(seed=seed)
         frames = [env.render()]

@@ -19,6 +19,8 @@ SHIPPED_PREFIX = "marl/zoo_configs/"
 DEFAULT_ENTRY = "default"
 # Keys of an entry that are not constructor arguments of the algorithm.
 RUN_KEYS = ("n_timesteps",)
+#: Hyperparameters that are mappings: a later layer (task entry, ``--params``) sets some of their keys.
+MERGED_SECTIONS = ("prompt_config", "env_kwargs")
 
 
 def load_yaml_file(path: Path) -> Any:
@@ -142,7 +144,8 @@ def resolve_hyperparameters(
     """
     The hyperparameters for one task: the ``default`` entry, then the task's entry, then ``overrides``.
 
-    ``prompt_config`` mappings are merged key by key and validated by :class:`PromptConfig`.
+    ``prompt_config`` and ``env_kwargs`` mappings are merged key by key (:data:`MERGED_SECTIONS`);
+    ``prompt_config`` is validated by :class:`PromptConfig`.
 
     :param data: A zoo config mapping (see :func:`read_yaml`).
     :param task_id: The task; it must have an entry or the file must have a ``default`` one.
@@ -168,7 +171,7 @@ def resolve_hyperparameters(
                 f"valid keys are: {', '.join([*RUN_KEYS, *valid])}"
             )
         for key, value in layer.items():
-            if key == "prompt_config" and isinstance(value, dict):
+            if key in MERGED_SECTIONS and isinstance(value, dict):
                 merged[key] = {**merged.get(key, {}), **value}
             else:
                 merged[key] = value

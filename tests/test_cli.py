@@ -122,6 +122,19 @@ def test_train_writes_a_complete_run_folder(tmp_path, capsys, algo, prompt):
     assert len(ratios) == (0 if prompt == "none" else 2) and all("% of training steps" in line for line in ratios)
 
 
+def test_env_kwargs_set_from_the_command_line_reach_training_evaluation_and_rendering(tmp_path, capsys):
+    argv = ["train", "--algo", "qmix", "--env", "spread-3", "--seed", "0", "-n", "100", "-f", str(tmp_path)]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--params", *TINY, "env_kwargs.episode_limit:10"]
+    assert run(argv) == 0
+    folder = tmp_path / "qmix" / "spread-3_1"
+    assert read_run_config(folder).hyperparameters["env_kwargs"] == {"episode_limit": 10}
+    assert np.all(read_evaluations(folder).ep_lengths == 10)
+    gif = tmp_path / "episode.gif"
+    assert run(["eval", str(folder), "--episodes", "1", "--render", str(gif)]) == 0
+    out = capsys.readouterr().out
+    assert "(length 10.0)" in out and "(11 frames)" in out  # the reset frame and one per step of the episode
+
+
 DRQN_TINY = ["learning_starts:50", "batch_size:4", "buffer_size:2500", "policy_kwargs:{hidden_dim: 8}"]
 
 
@@ -322,6 +335,9 @@ def test_parse_params_reads_yaml_scalars_aliases_and_prompt_fields():
         "tau": None,
         "prompt_config": {"sample_width": 20, "route_noise": "gumbel"},
     }
+    assert parse_params(["env_kwargs.world_state:raw", "env_kwargs.episode_limit:50"]) == {
+        "env_kwargs": {"world_state": "raw", "episode_limit": 50}
+    }
     assert isinstance(parse_params(["batch_size:8"])["batch_size"], int)
 
 
@@ -448,7 +464,8 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         ([*TRAIN, "--params", "prompt_config.sample_width:0"], 1, "sample_width"),
         ([*TRAIN, "--params", "prompt_config.bogus:1"], 1, "bogus"),
         ([*TRAIN, "--params", "sample_width20"], 1, "key:value"),
-        ([*TRAIN, "--params", "optimizer.lr:1"], 1, "dotted"),
+        ([*TRAIN, "--params", "optimizer.lr:1"], 1, "prompt_config.<field> or env_kwargs.<field>"),
+        ([*TRAIN, "--params", "env_kwargs.episode_limt:10"], 1, "episode_limt"),
         ([*TRAIN, "--params", "seed:3"], 1, "--seed"),
         (["train", "--algo", "iql", "--env", "spread-3", "--params", "mixing_embed_dim:8"], 1, "mixing_embed_dim"),
         ([*TRAIN, "--conf", "no/such.yml"], 1, "no/such.yml"),

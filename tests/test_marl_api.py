@@ -169,6 +169,21 @@ def test_save_load_gives_identical_actions(algo, tmp_path):
     assert type(MultiAgentAlgorithm.load(tmp_path / "model")) is algo
 
 
+def test_env_kwargs_reach_every_env_the_model_makes_and_survive_save_load(tmp_path):
+    model = QMIX(TASK, seed=0, env_kwargs={"episode_limit": 10}, **FAST).learn(60)
+    assert model.episode_limit == 10 and model.episode_storage.max_length == 10
+    assert model.ep_info_buffer and all(length == 10 for _, length in model.ep_info_buffer)
+    _, lengths = evaluate(model, n_episodes=2)
+    assert lengths.tolist() == [10, 10]  # the eval envs get the overrides as well
+    model.save(tmp_path / "model.zip")
+    loaded = QMIX.load(tmp_path / "model.zip")
+    assert loaded.env_kwargs == {"episode_limit": 10} and evaluate(loaded, n_episodes=2)[1].tolist() == [10, 10]
+    # Without overrides the saved hyperparameters are what they were before the option existed.
+    QMIX(TASK, **FAST).save(tmp_path / "plain.zip")
+    with zipfile.ZipFile(tmp_path / "plain.zip") as archive:
+        assert json.loads(archive.read("data.json"))["hyperparameters"]["env_kwargs"] is None
+
+
 def test_load_errors_name_the_problem(tmp_path):
     VDN(TASK, seed=0, hidden_dim=8).save(tmp_path / "vdn.zip")
     with pytest.raises(ValueError, match="holds a VDN model, not QMIX"):
@@ -354,6 +369,8 @@ def test_unknown_task_propagates_make_task_error():
         ({"mixing_embed_dim": 0}, "mixing_embed_dim"),
         ({"prompt": "forest"}, "prompt"),
         ({"prompt_config": {"n_routes": 4}}, "prompt_config"),
+        ({"env_kwargs": {"episode_limt": 10}}, "episode_limt"),
+        ({"env_kwargs": [("episode_limit", 10)]}, "env_kwargs"),
     ],
 )
 def test_bad_hyperparameters_name_themselves(kwargs, name):

@@ -276,6 +276,18 @@ def test_a_learner_trains_on_smax_within_the_masks_logs_the_win_rate_and_reloads
 
 
 @needs_smax
+@pytest.mark.parametrize(("world_state", "in_smacs_ranges"), [(None, True), ("raw", False)])
+def test_a_learner_reaches_the_raw_world_state_through_env_kwargs(world_state, in_smacs_ranges):
+    from marl import QMIX
+
+    fast = dict(batch_size=4, buffer_size=20, hidden_dim=16)
+    env_kwargs = None if world_state is None else {"world_state": world_state}
+    model = QMIX("smax-3m", seed=0, n_envs=3, env_kwargs=env_kwargs, **fast).learn(60)  # 3 envs: compiled above
+    states = model.episode_storage.state[: len(model.episode_storage)]
+    assert (float(states.max()) <= 1.25) == in_smacs_ranges  # raw positions run up to the map's size, 32
+
+
+@needs_smax
 @pytest.mark.slow
 def test_qmix_with_pymarls_settings_wins_smax_3m_on_the_scaled_state(tmp_path):
     """On SMAX's raw world state this learner's values diverge and it never wins within 300k steps (seed 0)."""

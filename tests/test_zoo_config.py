@@ -25,6 +25,16 @@ def test_task_entry_overrides_default_and_prompt_config_merges():
     assert params == {"learning_rate": 0.5, "batch_size": 8, "prompt_config": {"sample_width": 20, "n_routes": 4}}
 
 
+def test_env_kwargs_merge_key_by_key_like_prompt_config():
+    class WithEnvKwargs(ToyAlgorithm):
+        def __init__(self, env, env_kwargs=None, **kwargs):
+            pass
+
+    data = {"default": {"env_kwargs": {"episode_limit": 50, "reward": "mean"}}, "spread-3": {}}
+    params, _ = resolve_hyperparameters(data, "spread-3", WithEnvKwargs, overrides={"env_kwargs": {"reward": "sum"}})
+    assert params == {"env_kwargs": {"episode_limit": 50, "reward": "sum"}}
+
+
 def test_default_entry_serves_unknown_tasks():
     params, _ = resolve_hyperparameters(DATA, "tag-3", ToyAlgorithm)
     assert params["learning_rate"] == 0.01
