@@ -107,6 +107,30 @@ def test_model_training_state_continues_as_the_model(tmp_path):
     _assert_same_state(resumed.learner.state_dict(), model.learner.state_dict())
 
 
+def _recurse_without_end() -> None:
+    raise RecursionError("maximum recursion depth exceeded")
+
+
+class _RebuildsWithoutEnd:
+    def __reduce__(self):
+        return _recurse_without_end, ()
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"not a pickle", "is not a training state"),
+        (pickle.dumps(_RebuildsWithoutEnd()), "went deeper than Python's recursion limit"),
+    ],
+    ids=["not-a-pickle", "endless-recursion"],
+)
+def test_an_unreadable_training_state_says_why(tmp_path, content, message):
+    (tmp_path / "state.pkl").write_bytes(content)
+    with pytest.raises(ValueError, match=message) as error:
+        IQL.load_training_state(tmp_path / "state.pkl", tmp_path / "buffer.pkl")
+    assert "on this machine" not in str(error.value)  # not the message for a missing device
+
+
 def test_drqn_training_state_keeps_the_unfinished_episodes(tmp_path):
     model = DRQN("spread-1", seed=0, learning_starts=20, batch_size=4, buffer_size=500, train_freq=4)
     model.learn(50)  # 52 steps (rollouts of 4): the third episode is unfinished

@@ -168,6 +168,11 @@ def load_training_state(path: str | os.PathLike[str]) -> dict[str, Any]:
             state = pickle.load(file)
     except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError) as error:
         raise ValueError(f"{path} is not a training state: {error}") from error
+    except RecursionError as error:  # e.g. code that was pickled by value and rebuilds itself without end
+        raise ValueError(
+            f"{path} cannot be read back: rebuilding its objects went deeper than Python's recursion limit "
+            f"({error}); something in it was pickled by value that should have been pickled by reference"
+        ) from error
     except RuntimeError as error:  # e.g. tensors saved on a CUDA device this machine does not have
         raise ValueError(f"{path} cannot be loaded on this machine: {' '.join(str(error).split())[:300]}") from error
     if not isinstance(state, dict) or state.get("version") != TRAINING_STATE_VERSION:
