@@ -174,6 +174,24 @@ def test_budget_override_keeps_report_steps_below_it():
             {"tasks": ["spread-1"], "single_agent": {"algos": ["drqn"], "prompts": ["none"], "tasks": ["spread-1"]}},
             "tasks ['spread-1'] are also the main grid's tasks",
         ),
+        ({"params": {"env_kwargs.episode_limit": 50}}, "params: env_kwargs.episode_limit changes the task"),
+        ({"params": {"env_kwargs": {"episode_limit": 50}}}, "params: env_kwargs changes the task"),
+        (
+            {
+                "ablations": {
+                    "a": {
+                        "title": "x",
+                        "algo": "qmix",
+                        "prompt": "tree",
+                        "task": "spread-3",
+                        "seeds": [0],
+                        "param": "env_kwargs.reward",
+                        "values": ["mean"],
+                    }
+                }
+            },
+            "ablation 'a': env_kwargs.reward changes the task",
+        ),
     ],
 )
 def test_bad_profiles_name_what_is_wrong(changes, message):

@@ -17,6 +17,8 @@ from marl.zoo_config import ZOO_CONFIG_DIR, load_yaml_file
 from sb3_ctx.envs import SINGLE_AGENT_TASKS, parse_task_id
 
 PROFILE_DIR = ZOO_CONFIG_DIR / "profiles"
+#: The hyperparameter that changes the task itself (``make_task``'s overrides): profiles may not set it.
+TASK_SETTINGS = "env_kwargs"
 
 
 def format_param_value(value: Any) -> str:
@@ -70,9 +72,19 @@ def _positive_int(value: Any, where: str) -> int:
 def _params(value: Any, where: str) -> dict[str, Any]:
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
         raise ValueError(f"{where} must map --params keys to values, got {value!r}")
-    for item in value.values():
+    for key, item in value.items():
+        _check_keeps_the_task(key, where)
         format_param_value(item)
     return dict(value)
+
+
+def _check_keeps_the_task(key: str, where: str) -> None:
+    """:raises ValueError: ``key`` sets the task's own settings (``env_kwargs``), which the report's references miss."""
+    if key.partition(".")[0] == TASK_SETTINGS:
+        raise ValueError(
+            f"{where}: {key} changes the task, but the report's random and heuristic references play each task with "
+            f"its own settings; a profile varies learners, not tasks (train such runs with marl train --params)"
+        )
 
 
 def _task_list(value: Any, where: str) -> tuple[str, ...]:
@@ -126,6 +138,7 @@ class Ablation:
             raise ValueError(f"{where}: values must be distinct, got {values!r}")
         if not isinstance(data["param"], str) or not data["param"]:
             raise ValueError(f"{where}: param must be a --params key such as prompt_config.sample_width")
+        _check_keeps_the_task(data["param"], where)
         return cls(
             name=name,
             title=str(data["title"]),
