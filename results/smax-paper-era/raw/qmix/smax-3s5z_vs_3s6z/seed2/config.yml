@@ -1,0 +1,37 @@
+algo: qmix
+env: smax-3s5z_vs_3s6z
+prompt: none
+seed: 2
+n_timesteps: 500000
+eval_freq: 10000
+eval_episodes: 32
+save_freq: 50000
+device: cpu
+hyperparameters:
+  n_envs: 8
+  train_every_episodes: null
+  learning_starts: 0
+  learning_rate: 0.0005
+  optimizer: rmsprop
+  optim_alpha: 0.99
+  optim_eps: 1.0e-05
+  batch_size: 32
+  buffer_size: 5000
+  gamma: 0.99
+  epsilon_start: 1.0
+  epsilon_finish: 0.05
+  epsilon_anneal_time: 50000
+  target_update_interval: 200
+  tau: null
+  double_q: true
+  standardise_rewards: false
+  hidden_dim: 64
+  obs_agent_id: true
+  obs_last_action: true
+  max_grad_norm: 10.0
+  mixing_embed_dim: 32
+  hypernet_layers: 1
+  env_backend: vector
+conf: marl/zoo_configs/paper-era/qmix.yml
+params:
+  env_backend: vector
