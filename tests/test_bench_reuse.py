@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import fcntl
+import json
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import yaml
 from marl.bench.aggregate import load_runs
 from marl.bench.plan import expand, load_plan, resolved_hyperparameters, write_plan
 from marl.bench.profile import load_profile
-from marl.bench.records import append_run_rows, read_run_rows
+from marl.bench.records import SUMMARY_FILE, append_run_rows, read_run_rows
 from marl.bench.reuse import copy_run, find_source, load_sources
 from marl.bench.run_state import inspect_run
 from marl.cli import main
@@ -73,6 +74,8 @@ def test_a_later_stage_copies_in_the_runs_an_earlier_one_trained_with_its_settin
 
     assert main([*args, "--only", "learning_rate=0.0005"]) == 0
     assert "0 complete, 2 copied in, 0 to run" in capsys.readouterr().out
+    summary = json.loads((results / SUMMARY_FILE).read_text())
+    assert (summary["runs_complete"], summary["invocations"]) == (2, [])  # copying in launched nothing
     plan = load_plan(results)
     assert inspect_run(plan.run(copied), results).action == "complete"
     rows = read_run_rows(results)

@@ -156,7 +156,8 @@ def bench_command(args: argparse.Namespace) -> int:
         invocation["backend"] = args.backend
     if args.runs_flush_denormals:
         invocation["flush_denormals"] = True
-    summary.invocations.append(invocation)
+    if todo:  # summary.json records the invocations that launched runs; a copy-only one has no wall-clock
+        summary.invocations.append(invocation)
     start = time.perf_counter()
 
     def record(attempt: Attempt | None = None) -> None:
