@@ -518,9 +518,9 @@ def evaluate_run(
     model: Model, config: RunConfig, n_episodes: int, seed: int, controller: str = "utility"
 ) -> tuple[np.ndarray, np.ndarray]:
     """:return: Returns and lengths of ``n_episodes`` greedy episodes of a run's model from ``seed``."""
-    return algorithm_entry(config.algo).evaluate(model, config.env, n_episodes, seed, controller)
+    return algorithm_entry(config.algo).evaluate(model, config, n_episodes, seed, controller)
 
 
 def record_run_episode(model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
     """:return: The RGB frames of one greedy episode of a run's model from ``seed``."""
-    return algorithm_entry(config.algo).record_episode(model, config.env, seed)
+    return algorithm_entry(config.algo).record_episode(model, config, seed)

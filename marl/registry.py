@@ -19,7 +19,9 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from marl.algorithms import DEFAULT_ENV_BACKEND, ENV_BACKENDS, IQL, LEGACY_ENV_BACKEND, QMIX, VDN, MultiAgentAlgorithm
 from marl.callbacks import EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
 from marl.single_agent import (
+    EnvSettings,
     SeededEvalCallback,
+    check_env_kwargs,
     check_single_agent_env,
     evaluate_single_agent,
     make_training_env,
@@ -123,13 +125,13 @@ class AlgorithmEntry(ABC):
 
     @abstractmethod
     def evaluate(
-        self, model: Model, env: str, n_episodes: int, seed: int, controller: str
+        self, model: Model, config: RunConfig, n_episodes: int, seed: int, controller: str
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:return: Returns and lengths of ``n_episodes`` greedy episodes from ``seed``."""
+        """:return: Returns and lengths of ``n_episodes`` greedy episodes of the run's task from ``seed``."""
 
     @abstractmethod
-    def record_episode(self, model: Model, env: str, seed: int) -> list[np.ndarray]:
-        """:return: The RGB frames of one greedy episode from ``seed``."""
+    def record_episode(self, model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
+        """:return: The RGB frames of one greedy episode of the run's task from ``seed``."""
 
 
 class MultiAgentEntry(AlgorithmEntry):
@@ -203,12 +205,17 @@ class MultiAgentEntry(AlgorithmEntry):
         )
 
     def evaluate(
-        self, model: Model, env: str, n_episodes: int, seed: int, controller: str
+        self, model: Model, config: RunConfig, n_episodes: int, seed: int, controller: str
     ) -> tuple[np.ndarray, np.ndarray]:
         return evaluate(model, n_episodes=n_episodes, seed=seed, controller=controller)
 
-    def record_episode(self, model: Model, env: str, seed: int) -> list[np.ndarray]:
-        return record_episode(model, env, seed)
+    def record_episode(self, model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
+        return record_episode(model, config.env, seed)
+
+
+def _env_settings(config: RunConfig) -> EnvSettings:
+    """:return: How a single-agent run builds its envs."""
+    return split_env_settings(config.env, config.hyperparameters)[0]
 
 
 class SingleAgentEntry(AlgorithmEntry):
@@ -239,20 +246,19 @@ class SingleAgentEntry(AlgorithmEntry):
         check_single_agent_env(self.name, env)
 
     def check_hyperparameters(self, env: str, hyperparameters: dict[str, Any], source: str) -> None:
-        split_env_settings(env, hyperparameters)
+        check_env_kwargs(split_env_settings(env, hyperparameters)[0])
 
     def make(self, config: RunConfig) -> DRQN:
-        backend, n_envs, kwargs = split_env_settings(config.env, config.hyperparameters)
+        settings, kwargs = split_env_settings(config.env, config.hyperparameters)
         prompt = PROMPTS[config.prompt]
         extra: dict[str, Any] = {} if prompt is None else {"prompt": prompt}
-        env = make_training_env(config.env, backend, n_envs)
+        env = make_training_env(settings)
         return self.model_class(config.prompt)(env, seed=config.seed, device=config.device, **extra, **kwargs)
 
     def load(self, path: Path, config: RunConfig, device: str, train: bool = False) -> DRQN:
         env = None
         if train:  # a training env seeded as the run's was
-            backend, n_envs, _ = split_env_settings(config.env, config.hyperparameters)
-            env = make_training_env(config.env, backend, n_envs)
+            env = make_training_env(_env_settings(config))
             env.seed(config.seed)
         return self.model_class(config.prompt).load(path, env=env, device=device)
 
@@ -269,7 +275,7 @@ class SingleAgentEntry(AlgorithmEntry):
         save_best: bool,
     ) -> SeededEvalCallback:
         return SeededEvalCallback(
-            config.env,
+            _env_settings(config),
             seed=config.seed + EVAL_SEED_OFFSET,
             n_eval_episodes=config.eval_episodes,
             eval_freq=eval_freq,
@@ -281,14 +287,14 @@ class SingleAgentEntry(AlgorithmEntry):
         )
 
     def evaluate(
-        self, model: Model, env: str, n_episodes: int, seed: int, controller: str
+        self, model: Model, config: RunConfig, n_episodes: int, seed: int, controller: str
     ) -> tuple[np.ndarray, np.ndarray]:
         if controller != "utility":
             raise ValueError(f"--controller {controller} is for the multi-agent algorithms, not {self.name}")
-        return evaluate_single_agent(model, env, n_episodes, seed)
+        return evaluate_single_agent(model, _env_settings(config), n_episodes, seed)
 
-    def record_episode(self, model: Model, env: str, seed: int) -> list[np.ndarray]:
-        return record_single_agent_episode(model, env, seed)
+    def record_episode(self, model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
+        return record_single_agent_episode(model, _env_settings(config), seed)
 
 
 def record_episode(model: MultiAgentAlgorithm, task_id: str, seed: int | None) -> list[np.ndarray]:

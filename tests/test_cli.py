@@ -185,6 +185,22 @@ def test_drqn_trains_on_the_vector_backend_from_the_command_line(tmp_path):
     np.testing.assert_allclose(evaluations["vector"].results, evaluations["gymnasium"].results, atol=1e-4)
 
 
+@pytest.mark.parametrize("backend", ["gymnasium", "vector"])
+def test_drqn_env_kwargs_reach_training_evaluation_and_rendering(tmp_path, capsys, backend):
+    argv = ["train", "--algo", "drqn", "--env", "spread-1", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
+    argv += ["--eval-freq", "100", "--eval-episodes", "2", "--verbose", "0"]
+    argv += ["--params", *DRQN_TINY, f"env_backend:{backend}", "env_kwargs.episode_limit:10"]
+    assert run(argv) == 0
+    folder = tmp_path / "drqn" / "spread-1_1"
+    assert read_run_config(folder).hyperparameters["env_kwargs"] == {"episode_limit": 10}
+    assert np.all(read_evaluations(folder).ep_lengths == 10)
+    assert read_progress(folder)["rollout/ep_len_mean"][-1] == 10  # the training episodes too
+    gif = tmp_path / "episode.gif"
+    assert run(["eval", str(folder), "--episodes", "1", "--render", str(gif)]) == 0
+    out = capsys.readouterr().out
+    assert "(length 10.0)" in out and "(11 frames)" in out
+
+
 def test_resume_a_drqn_run(tmp_path, capsys, monkeypatch):
     original_train = DRQN.train
 
@@ -466,6 +482,12 @@ TRAIN = ["train", "--algo", "qmix", "--env", "spread-3", "-n", "100"]
         ([*TRAIN, "--params", "sample_width20"], 1, "key:value"),
         ([*TRAIN, "--params", "optimizer.lr:1"], 1, "prompt_config.<field> or env_kwargs.<field>"),
         ([*TRAIN, "--params", "env_kwargs.episode_limt:10"], 1, "episode_limt"),
+        (["train", "--algo", "drqn", "--env", "spread-1", "--params", "env_kwargs.episode_limt:10"], 1, "episode_limt"),
+        (
+            ["train", "--algo", "drqn", "--env", "CartPoleNoVel-v1", "--params", "env_kwargs.episode_limit:10"],
+            1,
+            "do not fit CartPoleNoVel-v1",
+        ),
         ([*TRAIN, "--params", "seed:3"], 1, "--seed"),
         (["train", "--algo", "iql", "--env", "spread-3", "--params", "mixing_embed_dim:8"], 1, "mixing_embed_dim"),
         ([*TRAIN, "--conf", "no/such.yml"], 1, "no/such.yml"),
