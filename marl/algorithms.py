@@ -32,7 +32,7 @@ from marl.modules import QMixer, VDNMixer
 from marl.modules.entity_order import make_entity_order
 from marl.runner import ParallelRunner
 from sb3_ctx.common.callbacks import MCT2Callback
-from sb3_ctx.common.checks import check_float, check_int
+from sb3_ctx.common.checks import check_float, check_int, check_settings
 from sb3_ctx.common.episode_storage import EpisodeBatch, EpisodeStorage, join_batches
 from sb3_ctx.common.resume import ResumableTraining
 from sb3_ctx.envs import make_vec_task
@@ -203,10 +203,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             raise ValueError("prompt_config is given but prompt is None; pass prompt='tree' or prompt='pool'")
         if not isinstance(env_backend, str) or env_backend not in ENV_BACKENDS:
             raise ValueError(f"env_backend must be one of {list(ENV_BACKENDS)}, got {env_backend!r}")
-        if env_kwargs is not None and (
-            not isinstance(env_kwargs, dict) or not all(isinstance(key, str) for key in env_kwargs)
-        ):
-            raise ValueError(f"env_kwargs must be None or a mapping of setting names to values, got {env_kwargs!r}")
+        check_settings("env_kwargs", env_kwargs)
 
         self.task_id = task
         self.seed = seed

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -29,6 +29,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from marl.zoo_config import keyword_stand_in, valid_hyperparameters
+from sb3_ctx.common.checks import check_settings
 from sb3_ctx.drqn import CARTPOLE_NO_VEL_ID, DRQN
 from sb3_ctx.envs.gym_env import SINGLE_AGENT_TASKS
 from sb3_ctx.envs.vector import SingleAgentVecEnv
@@ -85,15 +86,14 @@ def split_env_settings(env_id: str, hyperparameters: dict[str, Any]) -> tuple[En
     :param env_id: The run's gymnasium id.
     :param hyperparameters: The run's hyperparameters (maybe with :data:`ENV_SETTINGS`).
     :return: The env settings and the constructor's arguments.
-    :raises ValueError: An unknown backend, ``n_envs < 1``, ``env_kwargs`` that is not a mapping, or a task batch
+    :raises ValueError: An unknown backend, ``n_envs < 1``, ``env_kwargs`` neither None nor a mapping, or a task batch
         for an env that is not one of the suite's single-agent tasks; the message names the valid values.
     """
     kwargs = dict(hyperparameters)
     backend = kwargs.pop("env_backend", DEFAULT_SINGLE_AGENT_BACKEND)
     n_envs = kwargs.pop("n_envs", 1)
-    env_kwargs = kwargs.pop("env_kwargs", None) or {}
-    if not isinstance(env_kwargs, dict) or not all(isinstance(key, str) for key in env_kwargs):
-        raise ValueError(f"env_kwargs must be a mapping of setting names to values, got {env_kwargs!r}")
+    env_kwargs = kwargs.pop("env_kwargs", None)
+    check_settings("env_kwargs", env_kwargs)
     if not isinstance(backend, str) or backend not in SINGLE_AGENT_BACKENDS:
         raise ValueError(f"env_backend must be one of {list(SINGLE_AGENT_BACKENDS)}, got {backend!r}")
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
@@ -103,7 +103,7 @@ def split_env_settings(env_id: str, hyperparameters: dict[str, Any]) -> tuple[En
             f"env_backend {backend!r} steps the suite's tasks ({', '.join(SINGLE_AGENT_TASKS)}), not {env_id!r}; "
             f"use env_backend {DEFAULT_SINGLE_AGENT_BACKEND!r}"
         )
-    return EnvSettings(env_id, backend, n_envs, dict(env_kwargs)), kwargs
+    return EnvSettings(env_id, backend, n_envs, dict(env_kwargs or {})), kwargs
 
 
 def check_env_kwargs(settings: EnvSettings) -> None:
@@ -135,7 +135,7 @@ def make_training_env(settings: EnvSettings) -> VecEnv:
 
 def seeded_env(settings: EnvSettings, seed: int) -> VecEnv:
     """:return: One monitored gymnasium env of the run in SB3's ``DummyVecEnv``; its next reset starts from ``seed``."""
-    env = make_training_env(EnvSettings(settings.env_id, env_kwargs=settings.env_kwargs))
+    env = make_training_env(replace(settings, backend=DEFAULT_SINGLE_AGENT_BACKEND, n_envs=1))
     env.seed(seed)
     return env
 

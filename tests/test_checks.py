@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from sb3_ctx.common.checks import check_float, check_int
+from sb3_ctx.common.checks import check_float, check_int, check_settings
 
 
 @pytest.mark.parametrize("value", [0, 3, 10**12])
@@ -45,3 +45,17 @@ def test_check_float_open_bound_without_upper_limit(value, bound):
 def test_check_float_names_both_bounds():
     with pytest.raises(ValueError, match=r"^gamma must be a finite number >= 0.0 and <= 1.0, got 1.5$"):
         check_float("gamma", 1.5, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("value", [None, {}, {"episode_limit": 50}])
+def test_check_settings_takes_none_or_a_mapping_of_names(value):
+    check_settings("env_kwargs", value)
+
+
+@pytest.mark.parametrize("value", [0, "", ["episode_limit"], {1: 50}])
+def test_check_settings_names_the_argument_and_the_value(value):
+    with pytest.raises(
+        ValueError,
+        match=f"^env_kwargs must be None or a mapping of setting names to values, got {re.escape(repr(value))}$",
+    ):
+        check_settings("env_kwargs", value)

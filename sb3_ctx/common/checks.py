@@ -35,3 +35,12 @@ def check_float(name: str, value: Any, low: float, high: float = math.inf, low_o
     if not ok:
         bound = f"{'>' if low_open else '>='} {low}" + ("" if high == math.inf else f" and <= {high}")
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
+
+
+def check_settings(name: str, value: Any) -> None:
+    """
+    :param name: The argument's name, as the error shows it.
+    :param value: What was given; ``None`` or a mapping whose keys are setting names (strings).
+    """
+    if value is not None and (not isinstance(value, dict) or not all(isinstance(key, str) for key in value)):
+        raise ValueError(f"{name} must be None or a mapping of setting names to values, got {value!r}")
