@@ -110,6 +110,7 @@ EVALUATION_STATE = (
     "evaluations_results",
     "evaluations_length",
     "evaluations_successes",
+    "evaluations_win_rates",
     "_is_success_buffer",
     "best_mean_reward",
     "last_mean_reward",

@@ -22,7 +22,14 @@ import pytest
 import torch as th
 
 from marl import IQL, QMIX
-from marl.checkpointing import DISK_RESERVE_BYTES, RunCheckpointCallback, latest_checkpoint
+from marl.callbacks import MultiAgentEvalCallback
+from marl.checkpointing import (
+    DISK_RESERVE_BYTES,
+    RunCheckpointCallback,
+    callback_state,
+    latest_checkpoint,
+    restore_callback_state,
+)
 from marl.cli import main as run
 from marl.run_folder import EVALUATIONS_FILE, FINAL_MODEL_FILE
 from sb3_ctx.common.callbacks import MCT2Callback
@@ -160,6 +167,18 @@ def test_mct2_callback_state_is_what_it_resumes_from():
     older.model = SimpleNamespace(episode_storages=(None, None))
     older._on_training_start()
     assert older._seen_episodes == [17, 0]
+
+
+def test_a_checkpoint_keeps_every_evaluation_list_the_eval_callback_writes():
+    """A resumed run's ``evaluations.npz`` holds the evaluations from before the resume, win rates included."""
+    callback = MultiAgentEvalCallback(verbose=0)
+    lists = sorted(name for name in vars(callback) if name.startswith("evaluations_"))
+    assert "evaluations_win_rates" in lists
+    for value, name in enumerate(lists):
+        setattr(callback, name, [value])
+    resumed = MultiAgentEvalCallback(verbose=0)
+    restore_callback_state(resumed, _pickled(callback_state(callback)))
+    assert {name: getattr(resumed, name) for name in lists} == {name: [value] for value, name in enumerate(lists)}
 
 
 def _checkpointing_iql(folder: Path) -> tuple[IQL, RunCheckpointCallback]:
