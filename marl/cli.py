@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--flush-denormals",
         action=argparse.BooleanOptionalAction,
         default=False,
-        help='flush subnormal floats to zero on the CPU (torch.set_flush_denormal; README "Performance")',
+        help="flush subnormal floats to zero on the CPU (torch.set_flush_denormal; see docs/performance.md)",
     )
 
     train = commands.add_parser("train", parents=[runtime], help="train a model into a new run folder")
@@ -167,7 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate_.add_argument("--env", help="the task of --policy, e.g. spread-10")
     evaluate_.add_argument("--episodes", type=_int_at_least(1), default=100, help="episodes (default: 100)")
     evaluate_.add_argument(
-        "--seed", type=_int_at_least(0), help=f"seed of the eval envs (default: the run's seed + {EVAL_SEED_OFFSET})"
+        "--seed",
+        type=_int_at_least(0),
+        help=f"seed of the eval envs (default: the run's seed + {EVAL_SEED_OFFSET}; {EVAL_SEED_OFFSET} for --policy)",
     )
     evaluate_.add_argument("--render", metavar="OUT.gif", help="write a GIF of one greedy episode")
     evaluate_.add_argument(

@@ -306,10 +306,10 @@ def _grouping_names(curves: Sequence[RunCurve], group_by: Sequence[str] | None) 
     names = ["task", *("task" if name == "env" else name for name in group_by)]
     unknown = [name for name in names if name not in known]
     if unknown:
-        examples = ", ".join(sorted(known - set(IDENTITY_KEYS))[:3])
+        settings = ", ".join(sorted(known - set(IDENTITY_KEYS)))
         raise ValueError(
-            f"cannot group by {unknown}: not {', '.join(IDENTITY_KEYS)} or a hyperparameter of these runs "
-            f"(such as {examples})"
+            f"cannot group by {unknown}: valid: {', '.join(IDENTITY_KEYS)} or a hyperparameter of these runs "
+            f"({settings})"
         )
     return tuple(dict.fromkeys(names))
 

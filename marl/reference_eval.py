@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from marl.callbacks import EVAL_SEED_OFFSET
-from sb3_ctx.envs.demo import random_task_returns
-from sb3_ctx.envs.heuristics import HEURISTICS, evaluate_heuristic
+from sb3_ctx.envs.heuristics import HEURISTICS, evaluate_heuristic, random_task_returns
 from sb3_ctx.envs.suite import parse_task_id
 
 

@@ -21,7 +21,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_ctx.common.callbacks import MCT2Callback
 from sb3_ctx.drqn.prompted_drqn import PromptedDRQN
-from sb3_ctx.envs.demo import random_task_returns
+from sb3_ctx.envs.heuristics import random_task_returns
 from sb3_ctx.prompting.switch import SwitchCalibration
 
 FAST_PROMPT = {

@@ -13,6 +13,7 @@ from sb3_ctx.prompting.switch import (
     SwitchCalibration,
     SwitchFunction,
     cosine_distance,
+    scaled_error,
     switch_distance,
 )
 
@@ -88,6 +89,8 @@ def test_mean_reduction_averages_the_agents_and_keeps_control_through_one_mismat
         np.testing.assert_array_equal(switch.update(predicted, real), [in_control])
     with pytest.raises(ValueError, match=r"reduction must be one of \['max', 'mean'\]"):
         cosine_distance(predicted, real, "median")
+    with pytest.raises(ValueError, match=r"scaled_error reduction must be one of \['max', 'mean'\]"):
+        scaled_error(predicted, real, np.ones(2), "maxx")
     with pytest.raises(ValueError, match="switch_agent_reduction"):
         PromptConfig(switch_agent_reduction="median")
 

@@ -8,8 +8,8 @@ import pytest
 from test_vector_env import play_against_tasks
 
 from sb3_ctx.envs import FAMILIES, TaskFamily, make_task, make_vec_task, parse_task_id, pattern_parser
-from sb3_ctx.envs.demo import random_task_returns
 from sb3_ctx.envs.gymnasium_task import GymnasiumTask
+from sb3_ctx.envs.heuristics import random_task_returns
 from sb3_ctx.envs.spread_variants import DEFAULT_FIXED_STARTS, SPARSE_RADIUS, fixed_starts
 from sb3_ctx.envs.suite import register_family
 from sb3_ctx.envs.vector import Mpe2VecTask

@@ -164,8 +164,13 @@ def test_tune_is_seeded_resumes_its_study_and_writes_a_best_entry_marl_train_acc
 
 
 def test_tune_errors_name_what_is_wrong(tmp_path, capsys):
-    assert main([*TUNE, "--n-trials", "1", "-f", str(tmp_path), "--prompt", "forest"]) == 1
-    assert "--prompt must be one of ['none', 'tree', 'pool']" in capsys.readouterr().err
+    for argv, choice in (
+        ([*TUNE, "--n-trials", "1", "-f", str(tmp_path), "--prompt", "forest"], "'forest'"),
+        (["tune", "--algo", "dqn", "--env", "spread-3", "--n-trials", "1", "-f", str(tmp_path)], "'dqn'"),
+    ):
+        with pytest.raises(SystemExit, match="2"):  # a usage error, as argparse exits
+            main(argv)
+        assert f"invalid choice: {choice}" in capsys.readouterr().err
     assert main(["tune", "--algo", "qmix", "--env", "sprad-3", "--n-trials", "1", "-f", str(tmp_path)]) == 1
     assert "sprad-3" in capsys.readouterr().err
     assert main([*TUNE[:-4], "--eval-freq", "1000", "--n-trials", "1", "-f", str(tmp_path)]) == 1

@@ -9,14 +9,15 @@
     marl bench --profile smoke --dry-run                                   # the runs of a profile
     marl bench --profile quick --results results/try --only spread-3 --budget 5000
     marl bench --profile paper --results results/paper --backend ray --ray-address auto
-    marl bench --profile screen-2 --results results/screen-2 --reuse results/screen-1  # copy matching runs in
+    marl bench --profile scaling-screen-2 --results results/scaling-screen-2 --reuse results/scaling-screen  # copy in
     marl report results/quick  # results/quick/report.md, its figures beside it
     marl report results/quick --out with_costs/report.md --scaling results/scaling  # + benchmarks/scaling.py
 
 The results folder gets ``plan.json`` (the expanded grid, what ``marl report`` reads), ``runs.csv`` (one row
-per process), ``summary.json`` (the grid's wall-clock over all invocations) and ``raw/``, the run folders (not
-meant to be committed). With ``--backend ray`` on a cluster, every node needs this project at the same path and
-the results folder on shared storage.
+per process), ``summary.json`` (the grid's wall-clock over all invocations) and ``raw/``, the run folders (a
+results set commits each run's ``config.yml``, ``evaluations.npz`` and ``progress.csv``, what the report
+reads; models, checkpoints and logs stay local). With ``--backend ray`` on a cluster, every node needs this
+project at the same path and the results folder on shared storage.
 """
 
 from __future__ import annotations

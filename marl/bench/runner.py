@@ -84,7 +84,7 @@ def train_run(
     :param spec: The run.
     :param results: The results folder (absolute).
     :param raise_if_killed: Raise :class:`RunKilled` when the process dies of a signal (a Ray retry).
-    :param flush_denormals: Run it with ``--flush-denormals`` (README "Performance").
+    :param flush_denormals: Run it with ``--flush-denormals`` (docs/performance.md, "Subnormal floats").
     :return: The process's attempt record, ``None`` when the run was complete already.
     """
     root = results / spec.root

@@ -21,7 +21,7 @@ import numpy as np
 
 from marl.bench.backends import BACKENDS, run_tasks
 from marl.experiment import run_hyperparameters
-from marl.registry import PROMPTS
+from marl.registry import ALGOS, PROMPTS
 from marl.zoo_config import conf_file, conf_name, default_conf_path
 
 DEFAULT_TUNE_EVAL_FREQ = 5000
@@ -37,9 +37,11 @@ def add_tune_parser(commands: argparse._SubParsersAction, int_at_least: Callable
     """
     tune = commands.add_parser("tune", help="search hyperparameters with Optuna into a tuning folder")
     tune.set_defaults(handler=tune_command)
-    tune.add_argument("--algo", required=True, help="algorithm (qmix, iql, vdn, drqn)")
+    tune.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm")
     tune.add_argument("--env", required=True, help="task id, e.g. spread-3 (drqn: spread-1, tag-1)")
-    tune.add_argument("--prompt", default="none", help="none (default), tree or pool; prompted runs also search it")
+    tune.add_argument(
+        "--prompt", choices=list(PROMPTS), default="none", help="prompt kind (default: none); also searched if prompted"
+    )
     tune.add_argument("--n-trials", type=int_at_least(1), required=True, help="finished trials the study should hold")
     tune.add_argument("-n", "--n-timesteps", type=int_at_least(1), help="env steps per trial (default: the config's)")
     tune.add_argument("-f", "--log-folder", required=True, help="tuning folder: the study, trial runs and best.yml")
@@ -90,8 +92,6 @@ def tune_command(args: argparse.Namespace) -> int:
         write_best_entry,
     )
 
-    if args.prompt not in PROMPTS:
-        raise ValueError(f"--prompt must be one of {list(PROMPTS)}, got {args.prompt!r}")
     conf = conf_file(args.conf) if args.conf is not None else default_conf_path(args.algo)
     _, conf_steps = run_hyperparameters(args.algo, args.env, args.prompt, conf, {})  # bad ids fail here
     n_timesteps = args.n_timesteps or conf_steps

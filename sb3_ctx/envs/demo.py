@@ -1,5 +1,5 @@
 """
-A uniformly random policy on every task family: ``python -m sb3_ctx.envs.demo``.
+A uniformly random policy on the MPE task families and the single-agent spread-1: ``python -m sb3_ctx.envs.demo``.
 
 Prints the mean team return (sum over agents and steps) and its std over a few seeded episodes.
 """
@@ -11,36 +11,10 @@ import argparse
 import gymnasium as gym
 import numpy as np
 
-from sb3_ctx.envs import make_task
+from sb3_ctx.envs.heuristics import random_task_returns
 
 DEMO_TASKS = ("spread-3", "tag-3", "reference-2", "reference-5")
 DEMO_GYM_TASKS = ("spread-1",)
-
-
-def random_task_returns(task_id: str, n_episodes: int, seed: int = 0) -> np.ndarray:
-    """
-    Team returns of a uniformly random joint policy (uniform over the available actions where a task has masks).
-
-    :param task_id: A task of the suite.
-    :param n_episodes: Episodes, seeded ``seed, seed + 1, ...``.
-    :param seed: First episode seed; it also seeds the policy.
-    :return: float64 ``[n_episodes]``.
-    """
-    task = make_task(task_id, render_mode=None)
-    rng = np.random.default_rng(seed)
-    returns = np.zeros(n_episodes)
-    for episode in range(n_episodes):
-        task.reset(seed=seed + episode)
-        done = False
-        while not done:
-            if task.has_action_masks:
-                actions = np.array([rng.choice(np.flatnonzero(row)) for row in task.avail_actions()])
-            else:
-                actions = rng.integers(task.n_actions, size=task.n_agents)
-            _, _, reward, terminated, truncated, _ = task.step(actions)
-            returns[episode] += reward
-            done = terminated or truncated
-    return returns
 
 
 def random_gym_returns(env_id: str, n_episodes: int, seed: int = 0) -> np.ndarray:

@@ -28,7 +28,7 @@ from scipy.optimize import linear_sum_assignment
 
 from sb3_ctx.envs.lbf import LBF_ACTIONS
 from sb3_ctx.envs.reference import landmark_colors
-from sb3_ctx.envs.suite import parse_task_id
+from sb3_ctx.envs.suite import make_task, parse_task_id
 from sb3_ctx.envs.vector import make_vec_task
 from sb3_ctx.envs.vector.families import PREDATOR_ACCEL, SHIPPED_REFERENCE_COLORS
 from sb3_ctx.envs.vector.physics import DAMPING, DT, MOVES, N_MOVES
@@ -203,18 +203,6 @@ class ForagingHeuristic(ScriptedPolicy):
         return int(self.rng.choice(MOVE_ACTIONS))  # the way is blocked: a random step round the obstacle
 
 
-class RandomPolicy(ScriptedPolicy):
-    """Uniformly random actions (the lower reference), from its own seeded generator."""
-
-    def __init__(self, task_id: str, seed: int | None = None) -> None:
-        super().__init__(task_id)
-        self.n_actions = make_vec_task(task_id, 1).n_actions
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.integers(self.n_actions, size=obs.shape[:2])
-
-
 #: The heuristic of each task family.
 HEURISTICS: dict[str, type[ScriptedPolicy]] = {
     "spread": SpreadHeuristic,
@@ -287,11 +275,38 @@ def evaluate_heuristic(task_id: str, episodes: int = 100, seed: int = 0) -> Scri
 
 def evaluate_random(task_id: str, episodes: int = 100, seed: int = 0) -> ScriptedEvaluation:
     """
-    The mean return of uniformly random actions on the same episodes as :func:`evaluate_heuristic`.
+    The mean return of uniformly random (available) actions on the same episodes as :func:`evaluate_heuristic`.
 
     :param task_id: e.g. ``"spread-10"``.
     :param episodes: Episodes to play.
     :param seed: Seed of the episodes and of the random actions.
     :return: The mean and the per-episode returns.
     """
-    return evaluate_scripted(RandomPolicy(task_id, seed), episodes, seed)
+    returns = random_task_returns(task_id, episodes, seed)
+    return ScriptedEvaluation(float(returns.mean()), returns)
+
+
+def random_task_returns(task_id: str, n_episodes: int, seed: int = 0) -> np.ndarray:
+    """
+    Team returns of a uniformly random joint policy (uniform over the available actions where a task has masks).
+
+    :param task_id: A task of the suite.
+    :param n_episodes: Episodes, seeded ``seed, seed + 1, ...``.
+    :param seed: First episode seed; it also seeds the policy.
+    :return: float64 ``[n_episodes]``.
+    """
+    task = make_task(task_id, render_mode=None)
+    rng = np.random.default_rng(seed)
+    returns = np.zeros(n_episodes)
+    for episode in range(n_episodes):
+        task.reset(seed=seed + episode)
+        done = False
+        while not done:
+            if task.has_action_masks:
+                actions = np.array([rng.choice(np.flatnonzero(row)) for row in task.avail_actions()])
+            else:
+                actions = rng.integers(task.n_actions, size=task.n_agents)
+            _, _, reward, terminated, truncated, _ = task.step(actions)
+            returns[episode] += reward
+            done = terminated or truncated
+    return returns

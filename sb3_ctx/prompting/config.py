@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
+
+import numpy as np
 
 from sb3_ctx.common.checks import check_float, check_int
 from sb3_ctx.prompting.styles import PROMPT_STYLE_CLASSES
 
-PromptMode = Literal["tree", "pool"]
 PROMPT_MODES: tuple[str, ...] = ("tree", "pool")
 PREDICTOR_BACKBONES: tuple[str, ...] = ("gru", "transformer")
 ROUTE_NOISES: tuple[str, ...] = ("none", "gumbel", "dirichlet")
-SWITCH_REDUCTIONS: tuple[str, ...] = ("max", "mean")
+#: How the switch combines the agents' distances ``[..., n_agents]`` into one per env (``switch_agent_reduction``).
+SWITCH_REDUCTIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "max": lambda per_agent: per_agent.max(axis=-1),
+    "mean": lambda per_agent: per_agent.mean(axis=-1),
+}
 PROMPT_STYLES: tuple[str, ...] = tuple(PROMPT_STYLE_CLASSES)
 ROUTE_RANKINGS: tuple[str, ...] = ("return", "advantage")
 SWITCH_DISTANCES: tuple[str, ...] = ("cosine", "calibrated")
@@ -274,6 +280,6 @@ def _check_float(name: str, value: Any, low: float, high: float = math.inf, low_
     check_float(f"PromptConfig.{name}", value, low, high, low_open)
 
 
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+def _check_choice(name: str, value: Any, choices: Collection[str]) -> None:
     if value not in choices:
         raise ValueError(f"PromptConfig.{name} must be one of {list(choices)}, got {value!r}")

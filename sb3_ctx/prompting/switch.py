@@ -65,7 +65,7 @@ def cosine_distance(predicted: np.ndarray, real: np.ndarray, reduction: str = "m
     cosine = np.clip(np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0), -1.0, 1.0)
     both_zero = ~predicted.any(axis=-1) & ~real.any(axis=-1)
     per_agent = np.where(both_zero, 0.0, 1.0 - cosine)
-    return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
+    return SWITCH_REDUCTIONS[reduction](per_agent)
 
 
 def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndarray, reduction: str) -> np.ndarray:
@@ -75,12 +75,13 @@ def scaled_error(predicted: np.ndarray, real: np.ndarray, feature_scale: np.ndar
     :param predicted: ``[..., n_agents, obs_dim]`` predicted observations.
     :param real: Real observations of the same shape.
     :param feature_scale: ``[obs_dim]`` positive scales.
-    :param reduction: ``"max"`` or ``"mean"`` over agents.
+    :param reduction: ``"max"`` or ``"mean"`` over agents (:data:`~sb3_ctx.prompting.config.SWITCH_REDUCTIONS`).
     :return: ``[...]`` errors.
     """
+    if reduction not in SWITCH_REDUCTIONS:
+        raise ValueError(f"scaled_error reduction must be one of {list(SWITCH_REDUCTIONS)}, got {reduction!r}")
     scaled = (np.asarray(predicted, dtype=np.float64) - np.asarray(real, dtype=np.float64)) / feature_scale
-    per_agent = np.sqrt(np.mean(scaled**2, axis=-1))
-    return per_agent.max(axis=-1) if reduction == "max" else per_agent.mean(axis=-1)
+    return SWITCH_REDUCTIONS[reduction](np.sqrt(np.mean(scaled**2, axis=-1)))
 
 
 class ErrorPredictor(Protocol):
