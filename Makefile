@@ -29,6 +29,7 @@ demo: install
 lint: install
 	$(BIN)/ruff check sb3_ctx marl tests benchmarks
 	$(BIN)/ruff format --check sb3_ctx marl tests benchmarks
+	$(BIN)/mypy sb3_ctx marl
 
 test: lint
 	$(BIN)/python -m pytest -q -m "not slow"

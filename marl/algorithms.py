@@ -14,7 +14,7 @@ import time
 import warnings
 from abc import ABC, abstractmethod
 from collections import deque
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch as th
@@ -182,8 +182,8 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {optimizer!r}")
         check_float("optim_alpha", optim_alpha, 0.0, 1.0)
         check_float("optim_eps", optim_eps, 0.0, math.inf, low_open=True)
-        for name, value in (("gamma", gamma), ("epsilon_start", epsilon_start), ("epsilon_finish", epsilon_finish)):
-            check_float(name, value, 0.0, 1.0)
+        for name, share in (("gamma", gamma), ("epsilon_start", epsilon_start), ("epsilon_finish", epsilon_finish)):
+            check_float(name, share, 0.0, 1.0)
         if tau is not None:
             check_float("tau", tau, 0.0, 1.0, low_open=True)
         for name, value in (
@@ -253,7 +253,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         bounded = self.prompt_config is not None and self.prompt_config.value_bound > 0.0
         if prompt == "pool" and bounded:
             raise ValueError("prompt_config.value_bound reads the tree's returns: it needs prompt='tree', not 'pool'")
-        if bounded and self.prompt_config.gamma != gamma:  # type: ignore[union-attr]
+        if bounded and self.prompt_config is not None and self.prompt_config.gamma != gamma:
             warnings.warn(
                 f"prompt_config.value_bound: the tree discounts its returns with prompt_config.gamma="
                 f"{self.prompt_config.gamma}, the learner with gamma={gamma}, so the bound is not a lower bound of "
@@ -463,7 +463,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
             callback = CallbackList([self.prompt_callback, callback])
         if progress_bar:
             callback = CallbackList([callback, ProgressBarCallback()])
-        callback.init_callback(self)
+        callback.init_callback(self)  # type: ignore[arg-type]  # SB3's callbacks read what this model has too
         return total_timesteps, callback
 
     def _collect_rollout(
@@ -714,7 +714,7 @@ class MultiAgentAlgorithm(ResumableTraining, ABC):
         model._episode_num = int(data["episode_num"])
         model._rng.bit_generator.state = data["rng_state"]
         model.exploration_rate = model.exploration_schedule(model.num_timesteps)
-        return model
+        return cast(Self, model)  # cls itself, or (loaded through the base class) the saved algorithm
 
     def save_replay_buffer(self, path: str | os.PathLike[str]) -> None:
         """

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EventCallback
 
-from marl.runner import ParallelRunner, Task, batch_tasks
+from marl.runner import ParallelRunner, batch_tasks
+from sb3_ctx.envs.task import MultiAgentTask
 from sb3_ctx.envs.vector import VecMultiAgentTask
 
 #: Most eval envs stepped side by side; more episodes are played in rounds.
@@ -27,7 +28,7 @@ CONTROLLERS: tuple[str, ...] = ("utility", "collaborative")
 
 def make_eval_runner(
     model: Any,
-    env: str | Task | VecMultiAgentTask | None = None,
+    env: str | MultiAgentTask | VecMultiAgentTask | None = None,
     n_envs: int = 1,
     controller: str = "utility",
 ) -> ParallelRunner:
@@ -140,7 +141,7 @@ class MultiAgentEvalCallback(EventCallback):
 
     def __init__(
         self,
-        eval_env: str | Task | VecMultiAgentTask | None = None,
+        eval_env: str | MultiAgentTask | VecMultiAgentTask | None = None,
         callback_on_new_best: BaseCallback | None = None,
         callback_after_eval: BaseCallback | None = None,
         n_eval_episodes: int = 20,
@@ -205,7 +206,7 @@ class MultiAgentEvalCallback(EventCallback):
             self.evaluations_timesteps.append(self.num_timesteps)
             self.evaluations_results.append(returns.tolist())
             self.evaluations_length.append(lengths.tolist())
-            wins = {"win_rates": self.evaluations_win_rates} if self.evaluations_win_rates else {}
+            wins: dict[str, Any] = {"win_rates": self.evaluations_win_rates} if self.evaluations_win_rates else {}
             np.savez(
                 self.log_path,
                 timesteps=self.evaluations_timesteps,

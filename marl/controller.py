@@ -237,7 +237,9 @@ class MultiAgentController:
         """
         network = self.agent if network is None else network
         if isinstance(network, SeparateAgentNetworks):
-            per_agent = [self.unroll(network.agent_rows(inputs, a), net) for a, net in enumerate(network.networks)]
+            per_agent = [
+                self.unroll(network.agent_rows(inputs, a), net) for a, net in enumerate(network.agent_networks)
+            ]
             return network.join(per_agent)
         gru = self._sequence_grus.get(network)
         if gru is None:

@@ -266,7 +266,7 @@ class QLearner:
                 next_values = target_q.gather(3, best).squeeze(3)
             else:
                 next_values = target_q.max(dim=3).values
-        if self.mixer is not None:
+        if self.mixer is not None and self.target_mixer is not None:
             chosen = self.mixer(chosen, states[:-1])
             with th.no_grad():
                 next_values = self.target_mixer(next_values, states[1:])
@@ -358,8 +358,8 @@ class QLearner:
     @th.no_grad()
     def update_targets(self, tau: float = 1.0) -> None:
         """Move the target networks towards the online ones: a copy when ``tau`` is 1."""
-        pairs = [(self.target_agent, self.controller.agent)]
-        if self.mixer is not None:
+        pairs: list[tuple[nn.Module, nn.Module]] = [(self.target_agent, self.controller.agent)]
+        if self.mixer is not None and self.target_mixer is not None:
             pairs.append((self.target_mixer, self.mixer))
         for target, online in pairs:
             for target_param, param in zip(target.parameters(), online.parameters()):
@@ -374,7 +374,7 @@ class QLearner:
             "n_updates": self.n_updates,
             "last_target_update_episode": self.last_target_update_episode,
         }
-        if self.mixer is not None:
+        if self.mixer is not None and self.target_mixer is not None:
             state["mixer"] = self.mixer.state_dict()
             state["target_mixer"] = self.target_mixer.state_dict()
         if self.reward_rms is not None:
@@ -389,9 +389,10 @@ class QLearner:
         self.optimizer.load_state_dict(state["optimizer"])
         self.n_updates = int(state["n_updates"])
         self.last_target_update_episode = int(state["last_target_update_episode"])
-        if self.mixer is not None:
+        if self.mixer is not None and self.target_mixer is not None:
             self.mixer.load_state_dict(state["mixer"])
             self.target_mixer.load_state_dict(state["target_mixer"])
         if self.reward_rms is not None:
             mean, var, count = state["reward_rms"]
-            self.reward_rms.mean, self.reward_rms.var, self.reward_rms.count = np.float64(mean), np.float64(var), count
+            self.reward_rms.mean, self.reward_rms.var = np.asarray(mean, np.float64), np.asarray(var, np.float64)
+            self.reward_rms.count = count

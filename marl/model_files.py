@@ -76,7 +76,7 @@ def write_replay(path: str | os.PathLike[str], storage: EpisodeStorage, prior: E
     :param storage: The replay buffer.
     :param prior: The prompted episodes' buffer, if kept apart; its arrays are named ``prior_<name>``.
     """
-    arrays = _storage_arrays(storage)
+    arrays: dict[str, Any] = _storage_arrays(storage)
     if prior is not None:
         arrays.update({PRIOR_PREFIX + name: value for name, value in _storage_arrays(prior).items()})
     write_atomically(Path(path), lambda handle: np.savez(handle, **arrays))

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from marl.algorithms import DEFAULT_ENV_BACKEND, ENV_BACKENDS, IQL, LEGACY_ENV_BACKEND, QMIX, VDN, MultiAgentAlgorithm
 from marl.callbacks import EVAL_SEED_OFFSET, MultiAgentEvalCallback, evaluate
@@ -41,7 +42,7 @@ PROMPT_NONE = "none"
 #: Prompt kind (``--prompt``) to the learners' ``prompt`` argument (``None``: a plain run).
 PROMPTS: dict[str, str | None] = {PROMPT_NONE: None, **{mode: mode for mode in PROMPT_MODES}}
 #: What ``marl train`` trains: a multi-agent learner or a single-agent one of ``sb3_ctx``.
-Model = MultiAgentAlgorithm | BaseAlgorithm
+Model = MultiAgentAlgorithm | OffPolicyAlgorithm
 #: The run's periodic greedy evaluation callback.
 EvalCallbackType = MultiAgentEvalCallback | EvalCallback
 
@@ -210,6 +211,7 @@ class MultiAgentEntry(AlgorithmEntry):
         return evaluate(model, n_episodes=n_episodes, seed=seed, controller=controller)
 
     def record_episode(self, model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
+        assert isinstance(model, MultiAgentAlgorithm), "a multi-agent entry's model"
         return record_episode(model, config.env, seed)
 
 
@@ -291,9 +293,11 @@ class SingleAgentEntry(AlgorithmEntry):
     ) -> tuple[np.ndarray, np.ndarray]:
         if controller != "utility":
             raise ValueError(f"--controller {controller} is for the multi-agent algorithms, not {self.name}")
+        assert isinstance(model, BaseAlgorithm), "a single-agent entry's model"
         return evaluate_single_agent(model, _env_settings(config), n_episodes, seed)
 
     def record_episode(self, model: Model, config: RunConfig, seed: int) -> list[np.ndarray]:
+        assert isinstance(model, BaseAlgorithm), "a single-agent entry's model"
         return record_single_agent_episode(model, _env_settings(config), seed)
 
 

@@ -223,7 +223,8 @@ class Evaluations:
     def save(self, folder: str | os.PathLike[str]) -> None:
         """Write ``evaluations.npz`` into ``folder``."""
         wins = {} if self.win_rates is None else {"win_rates": self.win_rates}
-        arrays = {"timesteps": self.timesteps, "results": self.results, "ep_lengths": self.ep_lengths, **wins}
+        arrays: dict[str, Any] = {"timesteps": self.timesteps, "results": self.results, "ep_lengths": self.ep_lengths}
+        arrays |= wins
         np.savez(Path(folder) / EVALUATIONS_FILE, **arrays)
 
 

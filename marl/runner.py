@@ -21,29 +21,17 @@ import numpy as np
 import torch as th
 
 from marl.controller import MultiAgentController
+from sb3_ctx.envs.task import MultiAgentTask
 from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask
 from sb3_ctx.prompting.styles import prompt_style
 from sb3_ctx.prompting.trajectory import Trajectory
 
 
-class Task(Protocol):
-    """One env as :func:`sb3_ctx.envs.make_task` makes it (a list of them is batched by :class:`ParallelRunner`)."""
-
-    n_agents: int
-    obs_dim: int
-    state_dim: int
-    n_actions: int
-    episode_limit: int
-
-    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]: ...
-
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool, bool, dict[str, Any]]: ...
-
-
 class Prompter(Protocol):
     """The seam for contextual prompting (see :class:`sb3_ctx.prompting.prompter.ContextualPrompter`)."""
 
-    prompt_style: str
+    @property
+    def prompt_style(self) -> str: ...
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -151,7 +139,7 @@ class EpisodeRecorder:
         )
 
 
-def batch_tasks(envs: VecMultiAgentTask | Sequence[Task]) -> VecMultiAgentTask:
+def batch_tasks(envs: VecMultiAgentTask | Sequence[MultiAgentTask]) -> VecMultiAgentTask:
     """
     :param envs: A vec task (``make_vec_task``), or a list of ``make_task`` envs of one task, stepped in a loop
         (:meth:`~sb3_ctx.envs.vector.Mpe2VecTask.from_tasks`).
@@ -181,7 +169,7 @@ class ParallelRunner:
 
     def __init__(
         self,
-        envs: VecMultiAgentTask | Sequence[Task],
+        envs: VecMultiAgentTask | Sequence[MultiAgentTask],
         controller: MultiAgentController,
         prompter: Prompter | None = None,
     ) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -183,12 +183,12 @@ def record_single_agent_episode(model: BaseAlgorithm, settings: EnvSettings, see
     env = gym.make(settings.env_id, **{**settings.env_kwargs, "render_mode": "rgb_array"})
     try:
         obs, _ = env.reset(seed=seed)
-        frames = [env.render()]
+        frames = [cast(np.ndarray, env.render())]  # render_mode="rgb_array": one frame
         state, start, done = None, np.ones(1, dtype=bool), False
         while not done:
             action, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
             obs, _, terminated, truncated, _ = env.step(int(np.asarray(action).item()))
-            frames.append(env.render())
+            frames.append(cast(np.ndarray, env.render()))
             start, done = np.zeros(1, dtype=bool), terminated or truncated
     finally:
         env.close()

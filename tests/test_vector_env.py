@@ -9,6 +9,7 @@ import pytest
 
 from sb3_ctx import make_vec_task
 from sb3_ctx.envs import MultiAgentTask, make_task
+from sb3_ctx.envs.tag import PREY_POLICIES
 from sb3_ctx.envs.vector import Mpe2VecTask, VecMultiAgentTask, VectorMPETask
 
 ATOL = 1e-5
@@ -123,8 +124,10 @@ def test_episodes_match_make_task_random_actions(task_id: str) -> None:
     assert play_against_tasks(task_id, 2, seed=17, steps=30, policy="random")[0] == 2
 
 
-def test_random_prey_draws_from_each_envs_generator() -> None:
-    assert play_against_tasks("tag-2", 3, seed=2, steps=30, prey_policy="random")[0] == 3
+@pytest.mark.parametrize("prey_policy", sorted(PREY_POLICIES))
+def test_every_prey_policy_plays_as_on_the_mpe2_backend(prey_policy: str) -> None:
+    """The random prey draws from each env's own generator; the flee policy reads the same state."""
+    assert play_against_tasks("tag-2", 3, seed=2, steps=30, prey_policy=prey_policy)[0] == 3
 
 
 def test_property_random_tasks_match_the_mpe2_backend() -> None:

@@ -257,7 +257,7 @@ def expand(profile: Profile) -> Plan:
         base = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common, conf)
         variants = []
         for value in ablation.values:
-            extra = ((ablation.param, value),)
+            extra: tuple[tuple[str, Any], ...] = ((ablation.param, value),)
             try:
                 variant = resolved_hyperparameters(ablation.algo, ablation.prompt, ablation.task, common + extra, conf)
                 same = effective_hyperparameters(variant, ablation.algo) == effective_hyperparameters(

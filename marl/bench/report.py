@@ -318,7 +318,7 @@ class Report:
 
         grid_time = ""
         invocations = [] if self.summary is None else self.summary.get("invocations", [])
-        if invocations:
+        if invocations and self.summary is not None:
             jobs = sorted({inv["jobs"] for inv in invocations})
             loads = [inv["load_at_start"] for inv in invocations if "load_at_start" in inv]
             grid_time = (

@@ -308,8 +308,10 @@ def collaborative_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
                 key: dict(zip(row[key]["x"], zip(row[key]["mean"], row[key]["std"])))
                 for key in ("collaborative", "utility")
             }
-            both = [values[key].get(step) for key in ("collaborative", "utility")]
-            cells.append(NO_VALUE if None in both else f"{both[0][0]:.2f} ({both[1][0]:.2f})")
+            collaborative, utility = (values[key].get(step) for key in ("collaborative", "utility"))
+            cells.append(
+                NO_VALUE if collaborative is None or utility is None else f"{collaborative[0]:.2f} ({utility[0]:.2f})"
+            )
         cells.append(f"{row['prompted_ratio']['mean'][-1]:.2f}")
         lines.append(cells)
     header = ["task", "method", *(f"@ {format_steps(step)}" for step in steps), "prompted-step ratio (last)"]

@@ -136,7 +136,7 @@ def copy_run(spec: RunSpec, source: Source, results: Path) -> bool:
             if (source.folder / name).is_file():
                 shutil.copy2(source.folder / name, root / name)
         log.write(f"# copied from {source.label}\n".encode())
-        rows = [row for row in read_run_rows(source.results) if row["run_id"] == source.run_id]
+        rows: list[dict[str, Any]] = [row for row in read_run_rows(source.results) if row["run_id"] == source.run_id]
         if not rows:  # copied by hand into the source: what it cost is unknown
             rows = [{"algo": spec.algo, "prompt": spec.prompt, "task": spec.task, "seed": spec.seed}]
             rows[0] |= {"action": "copied", "start_step": 0, "end_step": 0}

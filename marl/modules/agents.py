@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch as th
 from torch import nn
 
@@ -34,6 +36,11 @@ class SeparateAgentNetworks(nn.Module):
         self.networks = nn.ModuleList(
             RecurrentQNetwork(input_dim, n_actions, hidden_dim, layer_norm) for _ in range(n_agents)
         )
+
+    @property
+    def agent_networks(self) -> list[RecurrentQNetwork]:
+        """Each agent's network, in agent order."""
+        return [cast(RecurrentQNetwork, net) for net in self.networks]
 
     def initial_hidden(self, batch_size: int, device: th.device | str = "cpu") -> th.Tensor:
         """A zero recurrent state ``[batch_size, hidden_dim]`` (``batch_size`` rows of every agent together)."""

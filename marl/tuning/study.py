@@ -165,6 +165,7 @@ def train_trial(trial: optuna.Trial, settings: TuneSettings, folder: Path) -> fl
     model.set_logger(configure_run_logger(run_folder, stdout=False, append=False))
     reporter = TrialReporter(trial)
     evaluation = make_eval_callback(config, model, run_folder, verbose=0, callback_after_eval=reporter, save_best=False)
+    assert evaluation is not None, "a trial evaluates (--eval-freq >= 1)"
     try:
         model.learn(config.n_timesteps, callback=[EpisodeCountCallback(), evaluation])
     finally:

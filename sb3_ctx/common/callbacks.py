@@ -56,7 +56,7 @@ class MCT2Callback(BaseCallback):
     def __init__(self, verbose: int = 0, state: dict[str, Any] | None = None) -> None:
         super().__init__(verbose)
         self._resume_state = state
-        self._seen_episodes = 0
+        self._seen_episodes: list[int] = []  # episodes each buffer had added when last read
         self._episodes_since_build = 0
         self._last_train_step = 0
         self._trained_since_build = False
@@ -69,10 +69,12 @@ class MCT2Callback(BaseCallback):
 
     @property
     def prompter(self) -> ContextualPrompter:
+        """The model's prompter."""
         return self.model.prompter  # type: ignore[attr-defined]
 
     @property
     def storages(self) -> tuple[EpisodeStorage, ...]:
+        """The model's episode buffers whose episodes the tree reads (its own, then any prompted-episode buffer)."""
         return self.model.episode_storages  # type: ignore[attr-defined]
 
     @property
@@ -95,8 +97,9 @@ class MCT2Callback(BaseCallback):
             for name in self.STATE_ATTRIBUTES:
                 setattr(self, name, copy.deepcopy(self._resume_state[name]))
             self._resume_state = None
-            if isinstance(self._seen_episodes, int):  # a checkpoint from before the callback read several buffers
-                self._seen_episodes = [self._seen_episodes] + [0] * (len(self.storages) - 1)
+            seen: list[int] | int = self._seen_episodes
+            if isinstance(seen, int):  # a checkpoint from before the callback read several buffers
+                self._seen_episodes = [seen] + [0] * (len(self.storages) - 1)
             return
         # Episodes already stored (a resumed run) count as warm-up and are not inserted again.
         self._seen_episodes = [storage.n_added for storage in self.storages]

@@ -237,9 +237,8 @@ class EpisodeStorage:
     @property
     def nbytes(self) -> int:
         """Bytes of the storage's arrays: about the size of a saved full buffer (a bound for a partly filled one)."""
-        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths)
-        arrays += (self.avail_actions, self.prompted)
-        return sum(array.nbytes for array in arrays if array is not None)
+        arrays = (self.obs, self._state, self.actions, self.rewards, self.terminated, self.lengths, self.prompted)
+        return sum(array.nbytes for array in (*arrays, self.avail_actions) if array is not None)
 
     @classmethod
     def from_state_dict(cls, data: dict[str, Any], copy: bool = True) -> EpisodeStorage:
@@ -252,8 +251,13 @@ class EpisodeStorage:
             array that fills the storage is taken over instead, so a full replay is held once in memory, not twice.
         """
         masks = data.get("avail_actions")
+        capacity, max_length, n_agents, obs_dim, state_dim = (int(size) for size in data["shape"])
         storage = cls(
-            *data["shape"],
+            capacity,
+            max_length,
+            n_agents,
+            obs_dim,
+            state_dim,
             state_from_obs=bool(data.get("state_from_obs", False)),
             n_actions=None if masks is None else masks.shape[-1],
         )

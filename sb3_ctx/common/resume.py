@@ -61,7 +61,7 @@ def _update_state(obj: Any, state: dict[str, Any]) -> None:
     obj.__dict__.update(state)
 
 
-def _bare(cls: type) -> Any:
+def _bare(cls: Any) -> Any:
     return cls.__new__(cls)
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -101,7 +101,7 @@ class EpisodeSequenceBuffer(BaseBuffer):
         self.max_episode_length = int(max_episode_length)
         self.sequence_length = int(sequence_length)
         self.burn_in = int(burn_in)
-        self.obs_dim = int(np.prod(observation_space.shape))
+        self.obs_dim = int(np.prod(cast(spaces.Box, observation_space).shape))
         self.capacity = buffer_size // self.max_episode_length
         self.reset()
 
@@ -216,7 +216,9 @@ class EpisodeSequenceBuffer(BaseBuffer):
     def _chunks_per_episode(self) -> np.ndarray:
         return -(-self.storage.lengths[: self.n_episodes] // self.sequence_length)
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SequenceBufferSamples:
+    def _get_samples(  # type: ignore[override]  # sequences of an episode, not SB3's transitions
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> SequenceBufferSamples:
         """
         The sequences of the given chunks.
 
@@ -245,7 +247,8 @@ class EpisodeSequenceBuffer(BaseBuffer):
         final_step = act_steps == (lengths[rows] - 1)[:, None]
         dones = trained & final_step & self.storage.terminated[rows, None]
         if env is not None:
-            observations = env.normalize_obs(observations.reshape(-1, *self.obs_shape)).reshape(observations.shape)
+            flat = cast(np.ndarray, env.normalize_obs(observations.reshape(-1, *self.obs_shape)))
+            observations = flat.reshape(observations.shape)
             rewards = env.normalize_reward(rewards).astype(np.float32)
         return SequenceBufferSamples(
             observations=self.to_torch(observations.astype(np.float32, copy=False), copy=False),

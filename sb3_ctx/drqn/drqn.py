@@ -101,7 +101,7 @@ class DRQN(OffPolicyAlgorithm, ResumableTraining):
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpGruPolicy": GruQPolicy}
     policy: GruQPolicy
-    replay_buffer: EpisodeSequenceBuffer
+    replay_buffer: EpisodeSequenceBuffer  # type: ignore[assignment]  # whole episodes, not SB3's ReplayBuffer
     q_net: RecurrentQNetwork
     q_net_target: RecurrentQNetwork
     exploration_schedule: Schedule

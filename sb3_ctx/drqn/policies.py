@@ -91,14 +91,15 @@ class GruQPolicy(BasePolicy):
             normalize_images=False,
         )
         self.hidden_dim = int(hidden_dim)
-        self.obs_dim = int(np.prod(observation_space.shape))
-        self.n_actions = int(action_space.n)
+        self.obs_dim = int(np.prod(self.observation_space.shape))
+        self.n_actions = int(self.action_space.n)
         self.layer_norm = bool(layer_norm)
         self.q_net = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim, self.layer_norm)
         self.q_net_target = RecurrentQNetwork(self.obs_dim, self.n_actions, self.hidden_dim, self.layer_norm)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.train(False)
-        self.optimizer = self.optimizer_class(self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        parameters = self.q_net.parameters()
+        self.optimizer = self.optimizer_class(parameters, lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def initial_state(self, n_envs: int) -> np.ndarray:
         """A zero recurrent state ``[n_envs, hidden_dim]`` (what an episode starts from)."""
@@ -167,6 +168,7 @@ class GruQPolicy(BasePolicy):
         if self.training:  # the check is cheaper than walking the modules at every env step
             self.set_training_mode(False)
         obs_tensor, vectorized = self.obs_to_tensor(observation)
+        assert isinstance(obs_tensor, th.Tensor), "a Box observation space"
         device = obs_tensor.device
         n_envs = obs_tensor.shape[0]
         if state is None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import pathlib
 from collections.abc import Iterable
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -61,8 +61,6 @@ class PromptedDRQN(DRQN):
     :param kwargs: Every other argument of :class:`DRQN`.
     """
 
-    policy_aliases: ClassVar[dict[str, type[GruQPolicy]]] = DRQN.policy_aliases
-
     def __init__(
         self,
         env_or_policy: GymEnv | str | type[GruQPolicy] | None = None,
@@ -98,8 +96,8 @@ class PromptedDRQN(DRQN):
         self.prompter = ContextualPrompter(
             self.prompt,
             n_agents=1,
-            obs_dim=int(np.prod(self.observation_space.shape)),
-            n_actions=int(self.action_space.n),  # type: ignore[attr-defined]
+            obs_dim=self.policy.obs_dim,
+            n_actions=self.policy.n_actions,
             episode_limit=self.replay_buffer_kwargs["max_episode_length"],
             n_envs=self.n_envs,
             config=self.prompt_config,

@@ -55,7 +55,9 @@ class TaskFamily:
     variant_defaults: Callable[[dict[str, Any]], dict[str, Any]] = lambda params: {}
 
 
-def pattern_parser(pattern: str, id_format: str, convert: Callable[[dict[str, str]], dict[str, Any]]) -> Callable:
+def pattern_parser(
+    pattern: str, id_format: str, convert: Callable[[dict[str, str | None]], dict[str, Any]]
+) -> Callable[[str], dict[str, Any]]:
     """
     An id parser from a regular expression with named groups (what most families need).
 

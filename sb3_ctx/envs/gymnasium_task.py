@@ -43,8 +43,10 @@ class GymnasiumTask(MultiAgentTask):
         avail: Callable[[gym.Env], np.ndarray] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        self._setup(task_id, list(env.observation_space), list(env.action_space), episode_limit, reward)
-        self.env = env
+        # A multi-agent env: tuple spaces, per-agent rewards and render(mode), which gym.Env's types do not describe.
+        spaces: Any = (env.observation_space, env.action_space)  # gymnasium Tuple spaces, one entry per agent
+        self._setup(task_id, list(spaces[0]), list(spaces[1]), episode_limit, reward)
+        self.env: Any = env
         self.render_mode = render_mode
         self.has_action_masks = avail is not None
         self._solved = solved

@@ -27,12 +27,23 @@ class EpisodeSource(Protocol):
     ``rewards[N, T]``, ``terminated[N]`` and ``lengths[N]`` (real transitions per row).
     """
 
-    obs: np.ndarray
-    state: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    terminated: np.ndarray
-    lengths: np.ndarray
+    @property
+    def obs(self) -> np.ndarray: ...
+
+    @property
+    def state(self) -> np.ndarray: ...
+
+    @property
+    def actions(self) -> np.ndarray: ...
+
+    @property
+    def rewards(self) -> np.ndarray: ...
+
+    @property
+    def terminated(self) -> np.ndarray: ...
+
+    @property
+    def lengths(self) -> np.ndarray: ...
 
     def __len__(self) -> int: ...
 

@@ -44,6 +44,7 @@ class TrajectoryPool:
 
     @property
     def is_built(self) -> bool:
+        """Whether :meth:`build` has run."""
         return self._layout is not None
 
     @property
@@ -82,8 +83,7 @@ class TrajectoryPool:
         :param trajectory: The episode; it must have the layout the pool was built with.
         :return: ``expanded=True`` (at depth 0) when it was kept.
         """
-        self._check_built("insert")
-        check_layout(trajectory, self._layout)
+        check_layout(trajectory, self._check_built("insert"))
         kept = self._offer(trajectory)
         return InsertResult(expanded=kept, expanded_depth=0 if kept else None, matched_depth=0, n_nodes=self.n_nodes)
 
@@ -167,6 +167,8 @@ class TrajectoryPool:
             rewards=trajectory.rewards[:steps],
         )
 
-    def _check_built(self, what: str) -> None:
-        if not self.is_built:
+    def _check_built(self, what: str) -> tuple[int, int, int]:
+        """:return: The built ``(n_agents, obs_dim, state_dim)``; an unbuilt pool raises, naming ``what`` needed it."""
+        if self._layout is None:
             raise RuntimeError(f"TrajectoryPool.{what} needs a built pool: call build(trajectories) first")
+        return self._layout

@@ -209,6 +209,7 @@ class TransformerBackbone(nn.Module):
         self.layers = nn.ModuleList(TransformerBlock(d_model, n_heads) for _ in range(n_layers))
         self.norm = nn.LayerNorm(d_model)
         inv_freq = 1.0 / (10_000.0 ** (th.arange(0, d_model, 2, dtype=th.float32) / d_model))
+        self.inv_freq: th.Tensor
         self.register_buffer("inv_freq", inv_freq, persistent=False)
 
     def positional_encoding(self, positions: th.Tensor) -> th.Tensor:
@@ -252,6 +253,7 @@ class TransformerBackbone(nn.Module):
         allowed = (th.arange(width, device=obs.device) <= steps.unsqueeze(1))[:, None, None, :]
         tokens = (self.embed(obs, agent_ids) + self.positional_encoding(steps)).unsqueeze(1)
         for index, layer in enumerate(self.layers):
+            assert isinstance(layer, TransformerBlock)  # for the type checker: nn.ModuleList yields nn.Module
             query, key, value = layer.project(tokens)
             keys[rows, index, :, slot] = key[:, :, 0]
             values[rows, index, :, slot] = value[:, :, 0]
@@ -573,10 +575,16 @@ class ContextualPredictor:
         :param state: A :meth:`state_dict` result.
         """
         config = PromptConfig.from_saved(state["config"])
-        saved = (state["n_agents"], state["obs_dim"], state["n_actions"], state["context_len"])
-        saved += (config.predictor_backbone, config.predictor_hidden_dim)
-        own = (self.n_agents, self.obs_dim, self.n_actions, self.context_len)
-        own += (self.config.predictor_backbone, self.config.predictor_hidden_dim)
+        saved = (
+            *(state[name] for name in ("n_agents", "obs_dim", "n_actions", "context_len")),
+            config.predictor_backbone,
+            config.predictor_hidden_dim,
+        )
+        own = (
+            *(self.n_agents, self.obs_dim, self.n_actions, self.context_len),
+            self.config.predictor_backbone,
+            self.config.predictor_hidden_dim,
+        )
         if saved != own:
             names = "(n_agents, obs_dim, n_actions, context_len, predictor_backbone, predictor_hidden_dim)"
             raise ValueError(f"Saved predictor has {names} = {saved}, this predictor has {own}")

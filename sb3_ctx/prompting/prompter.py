@@ -176,10 +176,10 @@ class ContextualPrompter:
                 self._handover = np.zeros(self.n_envs, dtype=np.int64)
             self._handover[mask] = handover
         self._hidden = self.predictor.reset_hidden(self._hidden, mask)
-        prompting = self.active
-        if prompting and self.config.prompt_share < 1.0:
-            prompting = self._share_rng.random(int(mask.sum())) < self.config.prompt_share
-        self._prompting[mask] = prompting
+        if self.active and self.config.prompt_share < 1.0:
+            self._prompting[mask] = self._share_rng.random(int(mask.sum())) < self.config.prompt_share
+        else:
+            self._prompting[mask] = self.active
         self._prompted_steps[mask] = 0
 
     def pop_episode_stats(self) -> list[EpisodePromptStats]:

@@ -178,6 +178,7 @@ class TrajectoryTree:
 
     @property
     def is_built(self) -> bool:
+        """Whether :meth:`build` has run."""
         return self._layout is not None
 
     @property
@@ -254,8 +255,7 @@ class TrajectoryTree:
         :param trajectory: The episode; it must have the layout the tree was built with.
         :return: What the insertion did.
         """
-        self._check_built("insert")
-        check_layout(trajectory, self._layout)
+        check_layout(trajectory, self._check_built("insert"))
         return self._lay(trajectory, labels=None)
 
     def select_routes(self, k: int, noise: str | None = None, rng: np.random.Generator | None = None) -> list[Route]:
@@ -332,8 +332,7 @@ class TrajectoryTree:
 
     def _matched_nodes(self, trajectory: Trajectory, what: str) -> list[int]:
         """The existing nodes along a trajectory's path, by :meth:`insert`'s matching rules (depth 0 first)."""
-        self._check_built(what)
-        check_layout(trajectory, self._layout)
+        check_layout(trajectory, self._check_built(what))
         node, path = _ROOT, []
         for depth in range(min(trajectory.length, self.config.max_depth) + 1):
             key = _START_EDGE if depth == 0 else trajectory.actions[depth - 1].tobytes()
@@ -488,6 +487,7 @@ class TrajectoryTree:
         centroids = np.stack([self._centroid[child] for child in children]).astype(np.float64)
         gaps = np.linalg.norm(centroids - state, axis=1)
         best = int(np.argmin(gaps))
+        assert self._clustering is not None, "matched in a built tree"
         limit = self._clustering.threshold(depth) + _MATCH_RTOL * float(np.linalg.norm(state))
         return children[best] if gaps[best] <= limit else None
 
@@ -511,7 +511,7 @@ class TrajectoryTree:
             children = self._edges[node].get(key)
             if children is None and depth > 0 and len(self._edges[node]) >= self.config.sample_width:
                 break  # joint-action sampling: a full node takes no new joint action
-            label = int(labels[depth]) if building else -1
+            label = int(labels[depth]) if labels is not None else -1
             child = self._match(children, depth, trajectory.state[depth], label)
             if child is None:
                 child = self._new_node(node, key, action, depth, label)
@@ -594,6 +594,8 @@ class TrajectoryTree:
         obs_means = np.stack([self._obs_mean[node] for node in path])
         return Route(obs=obs_means[:-1], actions=self._action[nxt], next_obs=obs_means[1:], rewards=self._reward[nxt])
 
-    def _check_built(self, what: str) -> None:
-        if not self.is_built:
+    def _check_built(self, what: str) -> tuple[int, int, int]:
+        """:return: The built ``(n_agents, obs_dim, state_dim)``; an unbuilt tree raises, naming ``what`` needed it."""
+        if self._layout is None:
             raise RuntimeError(f"TrajectoryTree.{what} needs a built tree: call build(trajectories) first")
+        return self._layout

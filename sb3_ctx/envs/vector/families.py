@@ -110,7 +110,7 @@ class TagScenario(VecScenario):
 
     :param n_envs: Worlds.
     :param n_agents: Predators.
-    :param prey_policy: ``"heuristic"`` (the flee policy) or ``"random"``.
+    :param prey_policy: A key of :data:`VECTOR_PREY_MOVES`: ``"heuristic"`` (the flee policy) or ``"random"``.
     """
 
     def __init__(self, n_envs: int, n_agents: int, prey_policy: str) -> None:
@@ -157,10 +157,7 @@ class TagScenario(VecScenario):
 
     def scripted_forces(self, action_force: np.ndarray, rngs: list[np.random.Generator]) -> None:
         """The prey's move, chosen from the state before the step (its row follows the predators')."""
-        if self.prey_policy == "heuristic":
-            moves = self._flee_moves()
-        else:  # one draw from each world's generator, as :func:`sb3_ctx.envs.tag.random_policy`
-            moves = np.array([int(rng.integers(len(MOVES))) for rng in rngs])
+        moves = VECTOR_PREY_MOVES[self.prey_policy](self, rngs)
         action_force[:, self.n_agents] = self._prey_moves[moves]
 
     def _geometry(self) -> np.ndarray:
@@ -181,6 +178,14 @@ class TagScenario(VecScenario):
         put_xy(views["prey_pos"], geometry[..., n])
         views["prey_vel"][...] = world.vel[:, n, None]
         return self.layout.buffer
+
+
+#: Each prey policy of :data:`sb3_ctx.envs.tag.PREY_POLICIES` for every world at once: ``[n_envs]`` moves.
+VECTOR_PREY_MOVES: dict[str, Callable[[TagScenario, list[np.random.Generator]], np.ndarray]] = {
+    "heuristic": lambda scenario, rngs: scenario._flee_moves(),
+    # One draw from each world's generator, as :func:`sb3_ctx.envs.tag.random_policy` does.
+    "random": lambda scenario, rngs: np.array([int(rng.integers(len(MOVES))) for rng in rngs]),
+}
 
 
 class ReferenceScenario(VecScenario):
