@@ -6,6 +6,7 @@ gradient clipping and optional reward standardisation. The algorithms differ onl
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,8 +112,13 @@ def episode_ends(filled: np.ndarray) -> np.ndarray:
     return filled & ~following
 
 
-#: The optimisers a learner can use.
-OPTIMIZERS = ("adam", "rmsprop")
+#: The optimisers a learner can use: name to ``make(parameters, learning_rate, optim_alpha, optim_eps)``
+#: (``optim_alpha`` and ``optim_eps`` are RMSprop's, pymarl's names; Adam keeps torch's defaults).
+OPTIMIZERS: dict[str, Callable[[list[nn.Parameter], float, float, float], th.optim.Optimizer]] = {
+    # The fused kernel makes Adam's step several times cheaper on CPU for these small tensors.
+    "adam": lambda parameters, lr, alpha, eps: th.optim.Adam(parameters, lr=lr, fused=True),
+    "rmsprop": lambda parameters, lr, alpha, eps: th.optim.RMSprop(parameters, lr=lr, alpha=alpha, eps=eps),
+}
 
 
 @dataclass(frozen=True)
@@ -216,12 +222,7 @@ class QLearner:
         self.params = list(controller.agent.parameters())
         if self.mixer is not None:
             self.params += list(self.mixer.parameters())
-        self.optimizer: th.optim.Optimizer
-        if optimizer == "rmsprop":
-            self.optimizer = th.optim.RMSprop(self.params, lr=learning_rate, alpha=optim_alpha, eps=optim_eps)
-        else:
-            # The fused kernel makes Adam's step several times cheaper on CPU for these small tensors.
-            self.optimizer = th.optim.Adam(self.params, lr=learning_rate, fused=True)
+        self.optimizer = OPTIMIZERS[optimizer](self.params, learning_rate, optim_alpha, optim_eps)
         self.reward_rms = RunningMeanStd(shape=()) if standardise_rewards else None
         self.n_updates = 0
         self.last_target_update_episode = 0
