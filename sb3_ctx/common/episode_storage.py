@@ -13,14 +13,19 @@ from sb3_ctx.prompting.trajectory import Trajectory
 @dataclass(frozen=True)
 class EpisodeBatch:
     """
-    Padded episodes ``[batch, time, ...]``; ``filled[b, t]`` marks the real transitions.
+    Padded episodes ``[batch, time, ...]``, ``time`` being the storage's ``max_length``.
 
-    ``obs`` and ``state`` have ``max_length + 1`` time steps (the last one follows the last action);
-    ``actions``, ``rewards``, ``terminated`` and ``filled`` have ``max_length``. ``state_from_obs``: ``state``
-    is a view of ``obs`` (the agents' observations joined), so a reader may take the states from its own copy
-    of the observations. ``avail_actions`` (bool ``[batch, time + 1, n_agents, n_actions]``, all True on padding)
-    is there for tasks with action masks, else ``None``.
-    ``prompted`` ``[batch, time, n_agents]``: where the contextual predictor chose the agent's action.
+    :param obs: ``[batch, time + 1, n_agents, obs_dim]`` observations (the last step follows the last action).
+    :param state: ``[batch, time + 1, state_dim]`` global states.
+    :param actions: ``[batch, time, n_agents]`` joint actions.
+    :param rewards: ``[batch, time]`` team rewards.
+    :param terminated: ``[batch, time]``: True at a step that ended its episode in a terminal state.
+    :param filled: ``[batch, time]``: True at the real transitions (the rest is padding).
+    :param state_from_obs: ``state`` is a view of ``obs`` (the agents' observations joined), so a reader may take
+        the states from its own copy of the observations.
+    :param avail_actions: bool ``[batch, time + 1, n_agents, n_actions]`` (all True on padding) for tasks with
+        action masks, else ``None``.
+    :param prompted: ``[batch, time, n_agents]``: where the contextual predictor chose the agent's action.
     """
 
     obs: np.ndarray

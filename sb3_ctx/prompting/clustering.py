@@ -56,6 +56,7 @@ class DepthClustering:
 
     @property
     def is_fitted(self) -> bool:
+        """Whether :meth:`fit` has run."""
         return self.state_dim is not None
 
     @property

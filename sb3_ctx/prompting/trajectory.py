@@ -82,14 +82,17 @@ class Trajectory:
 
     @property
     def n_agents(self) -> int:
+        """Number of agents."""
         return self.obs.shape[1]
 
     @property
     def obs_dim(self) -> int:
+        """Size of one agent's observation."""
         return self.obs.shape[2]
 
     @property
     def state_dim(self) -> int:
+        """Size of the global state."""
         return self.state.shape[1]
 
     def returns(self, gamma: float) -> np.ndarray:
@@ -147,6 +150,7 @@ class Route:
 
     @property
     def length(self) -> int:
+        """Number of transitions along the route."""
         return len(self.rewards)
 
     @classmethod
