@@ -32,8 +32,9 @@ def test_evaluation_is_reproducible_and_seeded():
     first, again = evaluate_heuristic("spread-3", 4, seed=5), evaluate_heuristic("spread-3", 4, seed=5)
     np.testing.assert_array_equal(first.returns, again.returns)
     assert not np.array_equal(first.returns, evaluate_heuristic("spread-3", 4, seed=6).returns)
-    with pytest.raises(ValueError, match="episodes"):
-        evaluate_heuristic("spread-3", 0)
+    for evaluate in (evaluate_heuristic, evaluate_random):
+        with pytest.raises(ValueError, match="episodes must be a positive int"):
+            evaluate("spread-3", 0)
 
 
 def test_steering_pushes_towards_the_target_and_brakes():
