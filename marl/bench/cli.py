@@ -42,7 +42,7 @@ from marl.bench.runner import INTERRUPTED, run_grid, steps_done
 DRY_RUN_RESULTS = "RESULTS"
 
 
-def add_commands(commands: Any) -> None:
+def add_commands(commands: argparse._SubParsersAction) -> None:
     """
     Add ``bench`` and ``report`` to the ``marl`` subcommands, each with its handler (``args.handler(args)``).
 
