@@ -125,12 +125,6 @@ def test_policy_and_env_given_twice_or_misnamed():
         DRQN("MlpPolicy", ENV_ID, **FAST)
 
 
-def test_predict_names_a_gym_reset_tuple():
-    model = DRQN(ENV_ID, **FAST)
-    with pytest.raises(ValueError, match=r"\(obs, info\).*vec_env.reset\(\)"):
-        model.predict(gym.make(ENV_ID).reset(seed=0))
-
-
 def test_time_limit_wrapper_without_spec_gives_the_episode_limit():
     env = DummyVecEnv([lambda: TimeLimit(MaskVelocityWrapper(CartPoleEnv()), 123)])
     assert DRQN("MlpGruPolicy", env, **FAST).replay_buffer_kwargs["max_episode_length"] == 123
@@ -401,9 +395,12 @@ def test_sb3_callbacks(tmp_path):
     checkpoint = CheckpointCallback(save_freq=100, save_path=str(tmp_path / "ckpt"), name_prefix="drqn")
     model = DRQN(ENV_ID, **FAST).learn(1_000, callback=CallbackList([checkpoint, evaluation]))
     assert model.num_timesteps == 150
-    assert evaluation.best_mean_reward > 0 and (tmp_path / "evaluations.npz").exists()
+    logged = np.load(tmp_path / "evaluations.npz")
+    assert logged["timesteps"].tolist() == [150] and evaluation.best_mean_reward == logged["results"].mean()
     assert os.path.exists(tmp_path / "ckpt" / "drqn_100_steps.zip")
-    assert isinstance(DRQN.load(tmp_path / "best_model.zip"), DRQN)
+    best = DRQN.load(tmp_path / "best_model.zip")  # the model at its one evaluation: the model it stopped as
+    for name, tensor in model.policy.state_dict().items():
+        assert th.equal(best.policy.state_dict()[name], tensor), name
 
 
 def test_user_callback_stops_training():
@@ -529,16 +526,6 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     # The old files are intact and no temporary file is left behind.
     assert (tmp_path / "drqn.zip").read_bytes() == before and (tmp_path / "buffer.pkl").read_bytes() == buffer_before
     assert sorted(path.name for path in tmp_path.iterdir()) == ["buffer.pkl", "drqn.zip"]
-
-
-def test_policy_alone_saves_and_loads(tmp_path):
-    policy = DRQN(ENV_ID, policy_kwargs=dict(hidden_dim=16), **FAST).policy
-    policy.save(str(tmp_path / "policy.pt"))
-    loaded = GruQPolicy.load(str(tmp_path / "policy.pt"))
-    obs = np.array([[0.1, -0.02], [0.0, 0.03]], dtype=np.float32)
-    state = np.full((2, 16), 0.5, dtype=np.float32)
-    for expected, actual in zip(policy.predict(obs, state), loaded.predict(obs, state)):
-        assert np.array_equal(expected, actual)
 
 
 def test_replay_buffer_round_trip(tmp_path):

@@ -165,6 +165,10 @@ def test_same_seed_same_episode_bit_for_bit(task_id: str) -> None:
 def test_random_prey_is_seeded_too() -> None:
     runs = [random_episode(make_task("tag-2", prey_policy="random"), seed=3) for _ in range(2)]
     assert all(a[1].tobytes() == b[1].tobytes() for a, b in zip(*runs))
+    # The random prey is not the flee policy: from the same start and predator actions, the episodes part.
+    heuristic = random_episode(make_task("tag-2", prey_policy="heuristic"), seed=3)
+    assert runs[0][0][1].tobytes() == heuristic[0][1].tobytes()
+    assert any(a[1].tobytes() != b[1].tobytes() for a, b in zip(runs[0], heuristic))
 
 
 def test_gym_env_same_seed_same_episode() -> None:

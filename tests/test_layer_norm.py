@@ -57,19 +57,33 @@ def test_qmix_mixer_normalises_its_hidden_layers(hypernet_layers, expected):
     mixer = QMixer(3, 6, hypernet_layers=hypernet_layers, layer_norm=True)
     # Two hypernetworks and the state value with two layers; with one-layer hypernetworks only the state value.
     assert layer_norms(mixer) == expected
-    q_tot = mixer(th.randn(4, 3), th.randn(4, 6))
-    assert q_tot.shape == (4,)
+    outputs = []
+    for norm in (m for m in mixer.modules() if isinstance(m, nn.LayerNorm)):
+        norm.register_forward_hook(lambda module, inputs, output: outputs.append(output))
+    q_tot = mixer(th.randn(4, 3), th.randn(4, 6) * 100)
+    # Every norm runs in the forward pass and standardises its hidden layer, however large the state.
+    assert q_tot.shape == (4,) and len(outputs) == expected
+    for output in outputs:
+        assert th.allclose(output.mean(dim=-1), th.zeros(4), atol=1e-5)
 
 
 def test_the_algorithms_pass_the_option_and_save_it(tmp_path):
     model = QMIX("spread-3", seed=0, hidden_dim=8, layer_norm=True)
     assert layer_norms(model.controller.agent) == 2 and layer_norms(model.learner.mixer) == 3
     assert layer_norms(model.learner.target_agent) == 2
+    with th.no_grad():  # weights a model built from the same seed does not have, so loading must restore them
+        for parameter in [*model.controller.agent.parameters(), *model.learner.mixer.parameters()]:
+            parameter.add_(th.randn_like(parameter))
     model.save(tmp_path / "model.zip")
     loaded = QMIX.load(tmp_path / "model.zip")
     assert loaded.layer_norm and layer_norms(loaded.controller.agent) == 2
     obs = np.random.default_rng(0).normal(size=(3, model.obs_dim)).astype(np.float32)
-    np.testing.assert_array_equal(model.predict(obs)[0], loaded.predict(obs)[0])
+    for part in ("agent", "mixer"):
+        for name, tensor in model.learner.state_dict()[part].items():
+            assert th.equal(loaded.learner.state_dict()[part][name], tensor), (part, name)
+    # Greedy: at step 0 a model explores with probability 1, which would compare two equal random draws.
+    greedy = [m.predict(obs, deterministic=True)[0] for m in (model, loaded)]
+    np.testing.assert_array_equal(greedy[0], greedy[1])
     assert layer_norms(VDN("spread-3", seed=0, hidden_dim=8).controller.agent) == 0
 
 

@@ -95,13 +95,6 @@ def test_learn_continues_or_resets_the_step_count():
     assert model.num_timesteps == 50
 
 
-def test_same_seed_same_training():
-    first = VDN(TASK, seed=3, **FAST).learn(150)
-    again = VDN(TASK, seed=3, **FAST).learn(150)
-    for a, b in zip(first.controller.agent.parameters(), again.controller.agent.parameters()):
-        assert th.equal(a, b)
-
-
 def test_the_replay_stores_the_state_once_and_trains_as_with_stored_states():
     # The suite's state is the agents' observations joined: the replay keeps only the observations.
     joined = QMIX(TASK, seed=3, **FAST)

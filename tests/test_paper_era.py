@@ -43,7 +43,10 @@ def test_optimizer_and_hypernetwork_survive_save_and_load(tmp_path):
     model.save(tmp_path / "model.zip")
     loaded = QMIX.load(tmp_path / "model.zip")
     assert isinstance(loaded.learner.optimizer, th.optim.RMSprop) and loaded.hypernet_layers == 1
-    assert loaded.learner.optimizer.state_dict()["state"].keys() == model.learner.optimizer.state_dict()["state"].keys()
+    saved, restored = model.learner.optimizer.state_dict()["state"], loaded.learner.optimizer.state_dict()["state"]
+    assert restored.keys() == saved.keys() and len(saved) > 0
+    for index, moments in saved.items():
+        assert th.equal(restored[index]["square_avg"], moments["square_avg"]), index
 
 
 @pytest.mark.parametrize("algo", [QMIX, IQL])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import inspect
 import itertools
 import os
 import subprocess
@@ -199,8 +198,6 @@ def test_masks_say_what_a_unit_can_do(batch_and_singles):
 def test_a_masked_random_policy_never_takes_an_unavailable_action(batch_and_singles):
     from marl.controller import MultiAgentController
 
-    if "avail_actions" not in inspect.signature(MultiAgentController.select_actions).parameters:
-        pytest.skip("needs the mask-aware action selection of the learners")
     controller = MultiAgentController(3, 75, 8, hidden_dim=8)
     rng = np.random.default_rng(0)
     for avail, *_ in batch_and_singles[1:]:

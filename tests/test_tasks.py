@@ -23,16 +23,16 @@ LBF_IDS = {
 RWARE_IDS = {"rware-tiny-2ag": "rware-tiny-2ag-v2", "rware-small-4ag-hard": "rware-small-4ag-hard-v2"}
 
 
-def _upstream_episodes(task_id: str, upstream: str, seed: int, n_episodes: int, masked_policy: bool) -> int:
+def _upstream_episodes(task_id: str, upstream: str, seed: int, n_episodes: int, masked_policy: bool) -> tuple[int, int]:
     """
     Play ``n_episodes`` of our task and of ``gym.make(upstream)`` side by side (same seed, same actions), comparing
     observations, per-agent rewards, episode ends and (lbf) the masks with upstream's valid actions.
 
-    :return: The steps compared.
+    :return: The steps compared, and how many agent actions taken were unavailable.
     """
     ours, theirs = make_task(task_id), gym.make(upstream).unwrapped
     rng = np.random.default_rng(seed)
-    steps = 0
+    steps = unavailable = 0
     for episode in range(n_episodes):
         obs, state, _ = ours.reset(seed=seed + episode)
         up_obs, _ = theirs.reset(seed=seed + episode)
@@ -45,6 +45,7 @@ def _upstream_episodes(task_id: str, upstream: str, seed: int, n_episodes: int, 
                 assert [np.flatnonzero(row).tolist() for row in avail] == valid
             weights = avail if masked_policy else np.ones_like(avail)
             actions = np.array([rng.choice(np.flatnonzero(row)) for row in weights])
+            unavailable += int((np.take_along_axis(avail, actions[:, None], axis=1) == 0).sum())
             obs, state, reward, terminated, truncated, info = ours.step(actions)
             up_obs, up_rewards, up_done, _, _ = theirs.step(actions.tolist())
             steps += 1
@@ -54,22 +55,24 @@ def _upstream_episodes(task_id: str, upstream: str, seed: int, n_episodes: int, 
             if up_done:
                 np.testing.assert_array_equal(obs, np.stack(up_obs))
                 break
-    return steps
+    return steps, unavailable
 
 
 @pytest.mark.parametrize("task_id", sorted(LBF_IDS))
 def test_lbf_plays_lbforaging_step_for_step(task_id: str) -> None:
-    assert _upstream_episodes(task_id, LBF_IDS[task_id], seed=3, n_episodes=3, masked_policy=True) > 3
+    steps, unavailable = _upstream_episodes(task_id, LBF_IDS[task_id], seed=3, n_episodes=3, masked_policy=True)
+    assert steps > 3 and unavailable == 0
 
 
 def test_lbf_random_actions_include_unavailable_ones() -> None:
     # Unmasked random actions: lbforaging makes an unavailable action a no-op, identically on both sides.
-    assert _upstream_episodes("lbf-8x8-2p-2f-coop", LBF_IDS["lbf-8x8-2p-2f-coop"], 7, 2, masked_policy=False) > 0
+    steps, unavailable = _upstream_episodes("lbf-8x8-2p-2f-coop", LBF_IDS["lbf-8x8-2p-2f-coop"], 7, 2, False)
+    assert steps > 0 and unavailable > 0
 
 
 @pytest.mark.parametrize("task_id", sorted(RWARE_IDS))
 def test_rware_plays_rware_step_for_step(task_id: str) -> None:
-    assert _upstream_episodes(task_id, RWARE_IDS[task_id], seed=1, n_episodes=1, masked_policy=False) == 500
+    assert _upstream_episodes(task_id, RWARE_IDS[task_id], seed=1, n_episodes=1, masked_policy=False)[0] == 500
 
 
 def test_lbf_ends_are_terminated_when_all_food_is_loaded_else_truncated() -> None:

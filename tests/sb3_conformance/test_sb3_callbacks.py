@@ -77,8 +77,9 @@ def test_max_episodes_counts_every_env():
     n_envs = 2
     stop = StopTrainingOnMaxEpisodes(max_episodes=1)
     model = make_model(DRQN, make_vec_env(ENV_ID, n_envs=n_envs, seed=0)).learn(512, callback=stop)
-    assert stop.n_episodes // n_envs == 1
-    assert model.num_timesteps // n_envs == EPISODE_LIMIT
+    # Both envs end their first episode at the same step: one episode each, then it stops.
+    assert stop.n_episodes == n_envs
+    assert model.num_timesteps == n_envs * EPISODE_LIMIT
 
 
 def test_eval_callback_vec_env(tmp_path):

@@ -63,10 +63,12 @@ def test_load_refuses_another_algorithm():
 def test_save_load_replay_buffer(tmp_path):
     """Mirrors ``tests/test_save_load.py::test_save_load_replay_buffer`` of stable-baselines3."""
     model = QMIX(TASK, **FAST).learn(100)
-    saved = model.episode_storage.state_dict()
+    saved = {name: np.copy(value) for name, value in model.episode_storage.state_dict().items()}
     model.save_replay_buffer(tmp_path / "replay_buffer.pkl")
-    model.load_replay_buffer(tmp_path / "replay_buffer.pkl")
-    loaded = model.episode_storage.state_dict()
+    fresh = QMIX(TASK, **FAST)  # an empty buffer, so nothing compared below is the saved model's own arrays
+    fresh.load_replay_buffer(tmp_path / "replay_buffer.pkl")
+    loaded = fresh.episode_storage.state_dict()
+    assert len(fresh.episode_storage) == len(model.episode_storage) > 0
     for name, value in saved.items():
         np.testing.assert_array_equal(loaded[name], value)
 

@@ -38,7 +38,7 @@ def test_set_parameters_checks_and_round_trip(model_class):
     with pytest.raises(ValueError, match="do not match"):
         model.set_parameters(missing_object, exact_match=True)
     missing_tensor = {name: dict(list(state.items())[:-1]) for name, state in original.items() if "optim" not in name}
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="Missing key"):
         model.set_parameters({**original, **missing_tensor}, exact_match=True)
     # Every tensor of every object but the optimisers' (SB3 skips their custom layout) perturbed.
     perturbed = {
