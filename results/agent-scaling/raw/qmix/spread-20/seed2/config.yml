@@ -1,0 +1,44 @@
+algo: qmix
+env: spread-20
+prompt: none
+seed: 2
+n_timesteps: 1000000
+eval_freq: 20000
+eval_episodes: 20
+save_freq: 100000
+device: cpu
+hyperparameters:
+  n_envs: 8
+  env_backend: vector
+  train_every_episodes: null
+  learning_starts: 0
+  learning_rate: 0.001
+  batch_size: 32
+  buffer_size: 5000
+  gamma: 0.99
+  epsilon_start: 1.0
+  epsilon_finish: 0.05
+  epsilon_anneal_time: 50000
+  target_update_interval: 1600
+  tau: null
+  double_q: true
+  standardise_rewards: true
+  hidden_dim: 128
+  obs_agent_id: true
+  obs_last_action: true
+  max_grad_norm: 10.0
+  mixing_embed_dim: 32
+  hypernet_hidden_dim: 64
+  n_step: 3
+  entity_order: distance
+  time_limit_bootstrap: false
+conf: marl/zoo_configs/qmix.yml
+params:
+  n_envs: 8
+  env_backend: vector
+  target_update_interval: 1600
+  hidden_dim: 128
+  n_step: 3
+  learning_rate: 0.001
+  entity_order: distance
+  time_limit_bootstrap: false
