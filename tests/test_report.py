@@ -175,3 +175,17 @@ def test_the_reference_table_gives_each_methods_largest_fall_below_a_seeds_best(
     assert row["largest_fall"]["none"] == pytest.approx(max(falls) / (row["heuristic"] - row["random"]))
     assert 0.25 < row["largest_fall"]["none"] < 0.35  # seed 10 falls from -414 to -503
     assert "-414.22 ± 63.89 (40%; fall 29%)" in (results / MARKDOWN_FILE).read_text()
+
+
+def test_a_method_without_runs_yet_is_reported_as_such_not_as_never_reaching_the_threshold(tmp_path):
+    committed = COMMITTED.parent / "scaling-1m"  # plain QMIX clears random on spread-3: a threshold to reach
+    results = tmp_path / committed.name
+    shutil.copytree(committed, results, ignore=shutil.ignore_patterns("*.png", MARKDOWN_FILE, REPORT_FILE))
+    shutil.rmtree(results / "raw" / "qmix_tree")  # the prompted runs have not started
+    Report(results).write()
+    came_out = (results / MARKDOWN_FILE).read_text().split("## What came out")[1].split("## ")[0]
+    assert "- **spread-3, QMIX**: threshold" in came_out and "QMIX+tree: no runs yet" in came_out
+    assert "did not reach" not in came_out and "did **not** reach the threshold sooner" not in came_out
+    rows = json.loads((results / REPORT_FILE).read_text())["steps_to_threshold"]
+    spread3 = next(row for row in rows if row["task"] == "spread-3")
+    assert list(spread3["steps"]) == ["none"] and spread3["speedup"] == {}

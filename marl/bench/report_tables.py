@@ -135,7 +135,10 @@ def reference_table(report: Report) -> tuple[str, list[dict[str, Any]]]:
 
 
 def threshold_rows(report: Report) -> list[dict[str, Any]]:
-    """:return: Per (task, algo): random and plain-final returns, the target, steps per mode, speed-ups."""
+    """
+    :return: Per (task, algo): random and plain-final returns, the target, steps per mode (only the modes with
+        runs: a mode without any is absent, not "not reached"), speed-ups.
+    """
     rows = []
     for task in report.profile.all_tasks:
         for algo in report.profile.grid_of(task)[0]:
@@ -148,8 +151,9 @@ def threshold_rows(report: Report) -> list[dict[str, Any]]:
             row["steps"], row["speedup"] = {}, {}
             for prompt in report.prompts_of(task):
                 curve = report.eval_curve(report.method_runs(task, algo, prompt))
-                row["steps"][prompt] = None if curve is None or target is None else first_step_reaching(curve, target)
-            for prompt in report.prompts_of(task):
+                if curve is not None:
+                    row["steps"][prompt] = None if target is None else first_step_reaching(curve, target)
+            for prompt in row["steps"]:
                 if prompt != PROMPT_NONE:
                     row["speedup"][prompt] = speedup(row["steps"].get(PROMPT_NONE), row["steps"][prompt])
             rows.append(row)
@@ -374,6 +378,8 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
                     parts[-1] += f", {diag['tree_nodes'][0]:.0f} nodes"
                 if diag["predictor_acc"] is not None:
                     parts[-1] += f", predictor accuracy {diag['predictor_acc'][0]:.2f}"
+        waiting = [method_label(algo, p) for p in report.prompts_of(task) if p not in row["steps"]]
+        parts += [f"{label}: no runs yet" for label in waiting]
         lines.append("; ".join(parts) + ".")
     if not_helped:
         lines.append(
