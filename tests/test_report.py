@@ -184,7 +184,7 @@ def test_a_method_without_runs_yet_is_reported_as_such_not_as_never_reaching_the
     shutil.rmtree(results / "raw" / "qmix_tree")  # the prompted runs have not started
     Report(results).write()
     came_out = (results / MARKDOWN_FILE).read_text().split("## What came out")[1].split("## ")[0]
-    assert "- **spread-3, QMIX**: threshold" in came_out and "QMIX+tree: no runs yet" in came_out
+    assert "- **spread-3, QMIX**: threshold" in came_out and "QMIX+tree: no complete runs yet" in came_out
     assert "did not reach" not in came_out and "did **not** reach the threshold sooner" not in came_out
     rows = json.loads((results / REPORT_FILE).read_text())["steps_to_threshold"]
     spread3 = next(row for row in rows if row["task"] == "spread-3")

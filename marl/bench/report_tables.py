@@ -379,7 +379,7 @@ def findings(report: Report, threshold_rows: Sequence[dict[str, Any]], diagnosti
                 if diag["predictor_acc"] is not None:
                     parts[-1] += f", predictor accuracy {diag['predictor_acc'][0]:.2f}"
         waiting = [method_label(algo, p) for p in report.prompts_of(task) if p not in row["steps"]]
-        parts += [f"{label}: no runs yet" for label in waiting]
+        parts += [f"{label}: no complete runs yet" for label in waiting]
         lines.append("; ".join(parts) + ".")
     if not_helped:
         lines.append(
