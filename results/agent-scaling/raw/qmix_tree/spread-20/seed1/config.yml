@@ -1,0 +1,87 @@
+algo: qmix
+env: spread-20
+prompt: tree
+seed: 1
+n_timesteps: 1000000
+eval_freq: 20000
+eval_episodes: 20
+save_freq: 100000
+device: cpu
+hyperparameters:
+  n_envs: 8
+  env_backend: vector
+  train_every_episodes: null
+  learning_starts: 0
+  learning_rate: 0.001
+  batch_size: 32
+  buffer_size: 5000
+  gamma: 0.99
+  epsilon_start: 1.0
+  epsilon_finish: 0.05
+  epsilon_anneal_time: 50000
+  target_update_interval: 1600
+  tau: null
+  double_q: true
+  standardise_rewards: true
+  hidden_dim: 128
+  obs_agent_id: true
+  obs_last_action: true
+  max_grad_norm: 10.0
+  mixing_embed_dim: 32
+  hypernet_hidden_dim: 64
+  n_step: 3
+  entity_order: distance
+  time_limit_bootstrap: false
+  prompt_config:
+    n_clusters: 16
+    expand_radius_scale: 1.0
+    sample_width: 15
+    prune_width: 7
+    prune_depth: 13
+    max_depth: 25
+    max_nodes: 20000
+    c_ucb: 1.0
+    route_noise: none
+    route_noise_scale: 0.25
+    build_trajectories: 400
+    cluster_trajectories: 400
+    warmup_episodes: 40
+    rebuild_interval: 400
+    predictor_train_interval: 400
+    n_routes: 32
+    predictor_epochs: 4
+    predictor_hidden_dim: 64
+    predictor_backbone: gru
+    predictor_lr: 0.001
+    switch_threshold: 0.1
+    switch_d_start: 0.05
+    switch_d_end: 0.2
+    switch_agent_reduction: max
+    gamma: 0.99
+    prompt_share: 1.0
+    prompt_style: prefix
+    route_ranking: return
+    switch_distance: cosine
+    switch_quantile: 0.9
+    prompt_data: replay
+    prior_ratio: 0.5
+    margin_loss: 0.0
+    margin: 0.8
+    n_step: 1
+    rollin: switch
+    rollin_threshold: null
+    rollin_window: 3
+    rollin_decrement: 5
+    prefix_in_td: true
+    value_bound: 0.0
+    preset: paper
+conf: marl/zoo_configs/qmix.yml
+params:
+  n_envs: 8
+  env_backend: vector
+  target_update_interval: 1600
+  hidden_dim: 128
+  n_step: 3
+  learning_rate: 0.001
+  entity_order: distance
+  time_limit_bootstrap: false
