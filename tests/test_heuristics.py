@@ -33,7 +33,7 @@ def test_evaluation_is_reproducible_and_seeded():
     np.testing.assert_array_equal(first.returns, again.returns)
     assert not np.array_equal(first.returns, evaluate_heuristic("spread-3", 4, seed=6).returns)
     for evaluate in (evaluate_heuristic, evaluate_random):
-        with pytest.raises(ValueError, match="episodes must be a positive int"):
+        with pytest.raises(ValueError, match=r"episodes must be an integer >= 1, got 0"):
             evaluate("spread-3", 0)
 
 

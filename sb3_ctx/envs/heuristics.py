@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from sb3_ctx.common.checks import check_int
 from sb3_ctx.envs.lbf import LBF_ACTIONS
 from sb3_ctx.envs.reference import landmark_colors
 from sb3_ctx.envs.suite import make_task, parse_task_id
@@ -246,7 +247,7 @@ def evaluate_scripted(policy: ScriptedPolicy, episodes: int, seed: int = 0) -> S
     :param seed: Seed of the first episode.
     :return: The returns.
     """
-    _check_episodes(episodes)
+    check_int("episodes", episodes, 1)
     envs = make_vec_task(policy.task_id, episodes)
     obs, _, _ = envs.reset(seed=seed)
     policy.reset(episodes)
@@ -281,14 +282,9 @@ def evaluate_random(task_id: str, episodes: int = 100, seed: int = 0) -> Scripte
     :param seed: Seed of the episodes and of the random actions.
     :return: The mean and the per-episode returns.
     """
-    _check_episodes(episodes)
+    check_int("episodes", episodes, 1)
     returns = random_task_returns(task_id, episodes, seed)
     return ScriptedEvaluation(float(returns.mean()), returns)
-
-
-def _check_episodes(episodes: int) -> None:
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be a positive int, got {episodes!r}")
 
 
 def random_task_returns(task_id: str, n_episodes: int, seed: int = 0) -> np.ndarray:
